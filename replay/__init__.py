@@ -1,0 +1,1 @@
+"""replay: the offnao log format, MCAP reading and writing, ticks and the frame loop."""

@@ -1,0 +1,397 @@
+"""Reading and writing offnao logs (MCAP, JSON messages, JSON Schemas).
+
+The writer produces zstd chunks, message indexes and a summary. The reader streams any
+valid MCAP layout (chunked or not, with or without summary, indexes or statistics),
+recovers what precedes a truncation, and yields typed records in log-time order; it never
+holds a whole log in memory.
+"""
+
+from __future__ import annotations
+
+import heapq
+import io
+import os
+import struct
+from dataclasses import dataclass, field
+from typing import IO, Callable, Iterable, Iterator, Optional, Union
+
+import msgspec
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, IndexType, Writer
+
+from . import records as r
+from . import topics as tp
+from .schemas import schema_bytes
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+PathLike = Union[str, os.PathLike]
+
+
+class LogError(Exception):
+    """A log that cannot be read: the message names the file and the problem."""
+
+
+# ------------------------------------------------------------------ writing
+
+
+class LogWriter:
+    """Writes an offnao log. Use as a context manager; ``close`` writes the summary.
+
+    Chunks go to disk as they fill, so a run that dies leaves every finished chunk readable.
+    ``mcap_options`` are passed to mcap's ``Writer`` (tests build layout variants with them).
+    """
+
+    def __init__(self, path: Union[PathLike, IO[bytes]], *, chunk_size: int = 256 * 1024,
+                 compression: CompressionType = CompressionType.ZSTD, library: str = "offnao",
+                 metadata: Optional[dict[str, str]] = None, **mcap_options) -> None:
+        self._own = not hasattr(path, "write")
+        self._stream: IO[bytes] = open(path, "wb") if self._own else path  # type: ignore[arg-type]
+        self.path = str(path) if self._own else getattr(path, "name", "<stream>")
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression,
+                              **mcap_options)
+        self._writer.start(profile="", library=library)
+        meta = {"format_version": r.FORMAT_VERSION}
+        meta.update(metadata or {})
+        self._writer.add_metadata("offnao", meta)
+        self._schema_ids: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}
+        self._sequence = 0
+        self._closed = False
+        self._encoder = msgspec.json.Encoder()
+
+    def _channel(self, topic: str, name: str, data: bytes, encoding: str = "jsonschema") -> int:
+        cid = self._channel_ids.get(topic)
+        if cid is None:
+            sid = self._schema_ids.get(name)
+            if sid is None:
+                sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
+                self._schema_ids[name] = sid
+            cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            self._channel_ids[topic] = cid
+        return cid
+
+    def write(self, topic: str, record: r.Record, log_time_ns: int) -> None:
+        rtype = type(record)
+        name = r.schema_name(rtype)
+        cid = self._channel(topic, name, schema_bytes(rtype))
+        self._sequence += 1
+        self._writer.add_message(channel_id=cid, log_time=int(log_time_ns),
+                                 data=self._encoder.encode(record),
+                                 publish_time=int(log_time_ns), sequence=self._sequence)
+
+    def write_raw(self, topic: str, schema_name: str, schema_data: bytes, data: bytes,
+                  log_time_ns: int, schema_encoding: str = "jsonschema") -> None:
+        """Copy a message we do not interpret (an unknown topic kept in an export)."""
+        cid = self._channel(topic, schema_name, schema_data, schema_encoding)
+        self._sequence += 1
+        self._writer.add_message(channel_id=cid, log_time=int(log_time_ns), data=data,
+                                 publish_time=int(log_time_ns), sequence=self._sequence)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.finish()
+        if self._own:
+            self._stream.close()
+
+    def __enter__(self) -> "LogWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ------------------------------------------------------------------ reading
+
+
+@dataclass(frozen=True, slots=True)
+class LogMessage:
+    """One message as read: its topic, time, and typed record (None unless status is ok)."""
+
+    topic: str
+    log_time_ns: int
+    record: Optional[r.Record]
+    status: str  # "ok", "unknown" (not an offnao schema or topic), "invalid"
+    robot: Optional[int] = None
+    schema_name: str = ""
+    problem: str = ""
+    data: bytes = b""
+    schema_data: bytes = b""
+    schema_encoding: str = ""
+
+
+@dataclass
+class ReadStats:
+    """What a read found; filled in as the iteration proceeds."""
+
+    messages: int = 0
+    invalid: int = 0
+    invalid_examples: list[str] = field(default_factory=list)
+    unknown_topics: dict[str, int] = field(default_factory=dict)
+    non_monotonic: int = 0
+    null_numbers: int = 0
+    truncated: bool = False
+    truncation: str = ""
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    schemas: dict[str, str] = field(default_factory=dict)  # name -> encoding
+    attachments: int = 0
+
+    def warnings(self, path: str) -> list[str]:
+        out = []
+        if self.truncated:
+            out.append(f"{path}: log is truncated ({self.truncation}); "
+                       f"recovered {self.messages} messages before the cut")
+        if self.invalid:
+            ex = "; ".join(self.invalid_examples[:3])
+            out.append(f"{path}: {self.invalid} invalid messages skipped ({ex})")
+        if self.null_numbers:
+            out.append(f"{path}: {self.null_numbers} messages had null (NaN?) numbers")
+        if self.non_monotonic:
+            out.append(f"{path}: {self.non_monotonic} messages went back in log time")
+        if self.unknown_topics:
+            names = ", ".join(sorted(self.unknown_topics)[:5])
+            more = "" if len(self.unknown_topics) <= 5 else f" and {len(self.unknown_topics) - 5} more"
+            out.append(f"{path}: {len(self.unknown_topics)} unknown topics kept ({names}{more})")
+        return out
+
+
+_DECODERS: dict[type, msgspec.json.Decoder] = {}
+
+
+def decode(record_type: type[r.Record], data: bytes) -> r.Record:
+    dec = _DECODERS.get(record_type)
+    if dec is None:
+        dec = _DECODERS[record_type] = msgspec.json.Decoder(record_type)
+    return dec.decode(data)
+
+
+def _check_magic(stream: IO[bytes], path: str) -> None:
+    head = stream.read(len(MCAP_MAGIC))
+    stream.seek(0)
+    if head != MCAP_MAGIC:
+        if not head:
+            raise LogError(f"{path}: empty file, not an MCAP log")
+        raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
+
+
+class LogReader:
+    """Typed, log-time-ordered messages of one log, streamed.
+
+    ``topics``: exact topic names to keep; ``robots``: player numbers to keep (robot-less
+    topics such as /game are always kept); ``start_ns``/``end_ns``: a half-open time range.
+    Out-of-order messages are put back in order within a window of ``reorder_window``
+    messages; later stragglers are yielded anyway and counted in ``stats.non_monotonic``.
+    """
+
+    def __init__(self, path: PathLike, *, topics: Optional[Iterable[str]] = None,
+                 robots: Optional[Iterable[int]] = None, start_ns: Optional[int] = None,
+                 end_ns: Optional[int] = None, reorder_window: int = 4096) -> None:
+        self.path = str(path)
+        self.topics = set(topics) if topics is not None else None
+        self.robots = set(robots) if robots is not None else None
+        self.start_ns = start_ns
+        self.end_ns = end_ns
+        self.reorder_window = reorder_window
+        self.stats = ReadStats()
+        try:
+            with open(self.path, "rb") as f:
+                _check_magic(f, self.path)
+        except OSError as e:
+            raise LogError(f"{self.path}: cannot open ({e.strerror or e})") from None
+
+    # -- raw records --------------------------------------------------------------------
+    def _records(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        with open(self.path, "rb") as f:
+            start, jumped = self._seek_start(f, schemas, channels)
+            reader = StreamReader(f, skip_magic=jumped, emit_chunks=False)
+            try:
+                for rec in reader.records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                        self.stats.schemas[rec.name] = rec.encoding
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        ch = channels.get(rec.channel_id)
+                        if ch is None:
+                            self._invalid(f"message on undeclared channel {rec.channel_id}")
+                            continue
+                        if start is not None and rec.log_time < start:
+                            continue
+                        yield schemas.get(ch.schema_id), ch, rec
+                    elif isinstance(rec, Metadata):
+                        self.stats.metadata[rec.name] = dict(rec.metadata)
+                    elif type(rec).__name__ == "Attachment":
+                        self.stats.attachments += 1
+            except (McapError, EOFError, struct.error) as e:
+                if _is_truncation(e):
+                    self.stats.truncated = True
+                    self.stats.truncation = _describe(e)
+                    return
+                raise LogError(f"{self.path}: corrupt MCAP record ({_describe(e)})") from None
+            except (UnicodeDecodeError, ValueError, KeyError, IndexError) as e:
+                # mcap leaks these on cut strings and lengths; a cut file ends mid-record
+                if self._ends_mid_record(f):
+                    self.stats.truncated = True
+                    self.stats.truncation = _describe(e)
+                    return
+                raise LogError(f"{self.path}: corrupt MCAP record ({_describe(e)})") from None
+            except Exception as e:  # zstd/lz4 errors on a cut or damaged chunk
+                if _is_decompression_error(e):
+                    if self._ends_mid_record(f):
+                        self.stats.truncated = True
+                        self.stats.truncation = _describe(e)
+                        return
+                    raise LogError(f"{self.path}: corrupt chunk ({_describe(e)})") from None
+                raise
+
+    def _ends_mid_record(self, f) -> bool:
+        """Heuristic: a cut file has no footer magic at its end."""
+        try:
+            size = os.fstat(f.fileno()).st_size
+            with open(self.path, "rb") as g:
+                g.seek(max(0, size - len(MCAP_MAGIC)))
+                return g.read() != MCAP_MAGIC
+        except OSError:
+            return True
+
+    def _seek_start(self, f, schemas: dict, channels: dict) -> tuple[Optional[int], bool]:
+        """Position ``f`` for a read from ``start_ns``.
+
+        With a summary that has chunk indexes and repeats every schema and channel, jump to
+        the first chunk that can hold a message at or after ``start_ns`` (returns True: the
+        stream is positioned past the magic). Otherwise stay at the start and skip.
+        """
+        if self.start_ns is None:
+            return None, False
+        try:
+            summary = SeekingReader(f).get_summary()
+        except Exception:  # noqa: BLE001 - no usable summary: stream from the start
+            summary = None
+        f.seek(0)
+        if summary is None or not summary.chunk_indexes:
+            return self.start_ns, False
+        ids = {ci.chunk_start_offset for ci in summary.chunk_indexes}
+        if len(ids) != len(summary.chunk_indexes):
+            return self.start_ns, False
+        needed = {cid for ci in summary.chunk_indexes for cid in ci.message_index_offsets}
+        if not needed <= set(summary.channels) or any(
+                ch.schema_id and ch.schema_id not in summary.schemas
+                for ch in summary.channels.values()):
+            return self.start_ns, False
+        later = [ci for ci in summary.chunk_indexes if ci.message_end_time >= self.start_ns]
+        if not later:
+            f.seek(0, os.SEEK_END)
+            return self.start_ns, True
+        first = min(later, key=lambda ci: ci.chunk_start_offset)
+        # messages outside chunks would be skipped by the jump: only jump in chunked files
+        schemas.update(summary.schemas)
+        channels.update(summary.channels)
+        for s in summary.schemas.values():
+            self.stats.schemas[s.name] = s.encoding
+        f.seek(first.chunk_start_offset)
+        return self.start_ns, True
+
+    # -- typed messages -------------------------------------------------------------------
+    def _invalid(self, problem: str) -> None:
+        self.stats.invalid += 1
+        if len(self.stats.invalid_examples) < 5:
+            self.stats.invalid_examples.append(problem)
+
+    def _typed(self, schema: Schema | None, ch: Channel, msg: Message) -> Optional[LogMessage]:
+        topic = ch.topic
+        info = tp.parse(topic)
+        robot = info.robot if info else None
+        if self.topics is not None and topic not in self.topics:
+            return None
+        if self.robots is not None and robot is not None and robot not in self.robots:
+            return None
+        if self.end_ns is not None and msg.log_time >= self.end_ns:
+            return None
+        name = schema.name if schema else ""
+        rtype = r.BY_SCHEMA_NAME.get(name)
+        common = dict(topic=topic, log_time_ns=msg.log_time, robot=robot, schema_name=name)
+        if info is None or rtype is None:
+            self.stats.unknown_topics[topic] = self.stats.unknown_topics.get(topic, 0) + 1
+            return LogMessage(record=None, status="unknown", data=bytes(msg.data),
+                              schema_data=bytes(schema.data) if schema else b"",
+                              schema_encoding=schema.encoding if schema else "", **common)
+        if rtype is not info.record_type:
+            problem = f"{topic}: schema {name}, expected {r.schema_name(info.record_type)}"
+            self._invalid(problem)
+            return LogMessage(record=None, status="invalid", problem=problem, **common)
+        try:
+            rec = decode(rtype, msg.data)
+        except msgspec.ValidationError as e:
+            if "got `null`" in str(e):
+                self.stats.null_numbers += 1
+            problem = f"{topic}@{msg.log_time}: {e}"
+            self._invalid(problem)
+            return LogMessage(record=None, status="invalid", problem=problem, **common)
+        except msgspec.DecodeError as e:
+            problem = f"{topic}@{msg.log_time}: {e}"
+            self._invalid(problem)
+            return LogMessage(record=None, status="invalid", problem=problem, **common)
+        return LogMessage(record=rec, status="ok", **common)
+
+    def __iter__(self) -> Iterator[LogMessage]:
+        heap: list[tuple[int, int, LogMessage]] = []
+        last = None
+        n = 0
+        for schema, ch, msg in self._records():
+            lm = self._typed(schema, ch, msg)
+            if lm is None:
+                continue
+            self.stats.messages += 1
+            n += 1
+            heapq.heappush(heap, (lm.log_time_ns, n, lm))
+            if len(heap) > self.reorder_window:
+                t, _, out = heapq.heappop(heap)
+                if last is not None and t < last:
+                    self.stats.non_monotonic += 1
+                last = t if last is None else max(last, t)
+                yield out
+        while heap:
+            t, _, out = heapq.heappop(heap)
+            if last is not None and t < last:
+                self.stats.non_monotonic += 1
+            last = t if last is None else max(last, t)
+            yield out
+
+
+def _describe(e: BaseException) -> str:
+    text = str(e).strip().splitlines()[0] if str(e).strip() else ""
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _is_truncation(e: BaseException) -> bool:
+    return isinstance(e, (EOFError, struct.error)) or type(e).__name__ == "EndOfFile"
+
+
+def _is_decompression_error(e: BaseException) -> bool:
+    mod = type(e).__module__ or ""
+    return "zstd" in mod or "lz4" in mod or "zstandard" in mod or "ZstdError" in type(e).__name__
+
+
+def summary_counts(path: PathLike) -> Optional[dict[str, int]]:
+    """Per-topic message counts from the summary's statistics, if the file has them."""
+    try:
+        with open(path, "rb") as f:
+            summary = SeekingReader(f).get_summary()
+    except Exception:  # noqa: BLE001 - any failure means "use the streaming count"
+        return None
+    if summary is None or summary.statistics is None:
+        return None
+    out: dict[str, int] = {}
+    for cid, count in summary.statistics.channel_message_counts.items():
+        ch = summary.channels.get(cid)
+        if ch is None:
+            return None
+        out[ch.topic] = out.get(ch.topic, 0) + count
+    return out

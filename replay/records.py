@@ -1,0 +1,204 @@
+"""The offnao log records, format version 1 (docs/log-format.md).
+
+One definition per message, shared by the reader, the writer, the simulator, the
+pipeline and the renderers. Units: millimetres, radians, seconds, mm/s. Field frame:
+origin at the centre spot, x towards the opponent goal, y left. Robot frame: x forward,
+y left, angles counter-clockwise positive.
+
+Every record is a frozen ``msgspec.Struct``; the JSON Schema shipped for each is
+generated from it (``replay.schemas``). Decoding ignores extra fields and rejects a
+missing or mistyped required field.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+import msgspec
+
+FORMAT_VERSION = "1"
+
+Camera = Literal["top", "bottom"]
+Stance = Literal[
+    "stand", "walk", "sit", "tall", "squat", "dive_left", "dive_right", "fallen", "getup", "kick"
+]
+Role = Literal["goalie", "striker", "supporter", "defender"]
+Game = Literal["initial", "ready", "set", "playing", "finished"]
+Phase = Literal["normal", "penalty_shootout"]
+Mode = Literal["moving", "stationary"]
+Action = Literal[
+    "stand", "walk", "sit", "tall", "squat", "dive_left", "dive_right",
+    "kick_forward", "kick_side", "none",
+]
+HeadMode = Literal["track", "scan", "localise_scan", "fixed"]
+
+Matrix = list[list[float]]
+
+
+class Record(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=False):
+    """Base of every logged record."""
+
+
+# ---------------------------------------------------------------- inputs
+
+
+class VisionBall(Record, frozen=True):
+    """One camera frame's ball detection; it defines the robot's tick."""
+
+    frame: int
+    seen: bool
+    distance_mm: Optional[float] = None
+    heading_rad: Optional[float] = None
+    camera: Optional[Camera] = None
+
+
+class Odometry(Record, frozen=True):
+    """Cumulative odometry since the robot started (robot frame integrals)."""
+
+    forward_mm: float
+    left_mm: float
+    turn_rad: float
+
+
+class HeadAngles(Record, frozen=True):
+    yaw_rad: float
+    pitch_rad: float
+
+
+class RobotPose(Record, frozen=True):
+    """Localisation's field-frame pose and its 3x3 covariance (x, y, theta)."""
+
+    x_mm: float
+    y_mm: float
+    theta_rad: float
+    cov: Matrix
+
+
+class MotionState(Record, frozen=True):
+    stance: Stance
+
+
+class TeamPacket(Record, frozen=True):
+    """A teammate's broadcast ball, as received (field frame)."""
+
+    sender: int
+    ball_x_mm: float
+    ball_y_mm: float
+    ball_var_mm2: float
+    sent_ns: int
+
+
+class RobotInfo(Record, frozen=True):
+    player: int
+    team: int
+    role: Role
+
+
+class GameState(Record, frozen=True):
+    state: Game
+    phase: Phase = "normal"
+
+
+# ---------------------------------------------------------------- ground truth
+
+
+class TruthBall(Record, frozen=True):
+    x_mm: float
+    y_mm: float
+    vx_mm_s: float
+    vy_mm_s: float
+
+
+class TruthRobot(Record, frozen=True):
+    x_mm: float
+    y_mm: float
+    theta_rad: float
+    stance: Optional[Stance] = None
+
+
+# ---------------------------------------------------------------- outputs
+
+
+class ModeEstimate(Record, frozen=True):
+    """One filter mode's state vector and covariance, robot frame.
+
+    moving: x = [x_mm, y_mm, vx_mm_s, vy_mm_s]; stationary: x = [x_mm, y_mm].
+    """
+
+    x: list[float]
+    cov: Matrix
+
+
+class BallEstimate(Record, frozen=True):
+    frame: int
+    mode: Mode
+    weight: float
+    x_mm: float
+    y_mm: float
+    vx_mm_s: float
+    vy_mm_s: float
+    cov: Matrix
+    moving: ModeEstimate
+    stationary: ModeEstimate
+    seen: bool
+    frames_since_seen: int
+    field_x_mm: float
+    field_y_mm: float
+    valid: bool = True
+
+
+class TeamBall(Record, frozen=True):
+    frame: int
+    x_mm: float
+    y_mm: float
+    var_mm2: float
+    contributors: list[int]
+    valid: bool = True
+
+
+class WalkCommand(Record, frozen=True):
+    """Robot-frame walk request: the relative offset to walk towards (the report's
+    move_x, move_y of §4.1.2, and a turn). The walk engine moves towards it at its own
+    maximum speeds; a new command each tick replaces the last."""
+
+    forward_mm: float
+    left_mm: float
+    turn_rad: float
+
+
+class HeadCommand(Record, frozen=True):
+    mode: HeadMode
+    camera: Camera = "top"
+    yaw_rad: Optional[float] = None
+    pitch_rad: Optional[float] = None
+
+
+class GoalieDecision(Record, frozen=True):
+    frame: int
+    state: str
+    action: Action
+    reason: str
+    head: HeadCommand
+    walk: Optional[WalkCommand] = None
+    target_x_mm: Optional[float] = None
+    target_y_mm: Optional[float] = None
+    target_theta_rad: Optional[float] = None
+    region: Optional[str] = None
+    intercept_y_mm: Optional[float] = None
+    confirm_frames: int = 0
+    kick: Optional[str] = None
+
+
+INPUT_TYPES: tuple[type[Record], ...] = (
+    VisionBall, Odometry, HeadAngles, RobotPose, MotionState, TeamPacket, RobotInfo, GameState,
+)
+TRUTH_TYPES: tuple[type[Record], ...] = (TruthBall, TruthRobot)
+OUTPUT_TYPES: tuple[type[Record], ...] = (BallEstimate, TeamBall, GoalieDecision)
+ALL_TYPES: tuple[type[Record], ...] = INPUT_TYPES + TRUTH_TYPES + OUTPUT_TYPES
+
+SCHEMA_PREFIX = "offnao."
+BY_SCHEMA_NAME: dict[str, type[Record]] = {SCHEMA_PREFIX + t.__name__: t for t in ALL_TYPES}
+
+
+def schema_name(record_type: type[Record]) -> str:
+    return SCHEMA_PREFIX + record_type.__name__
