@@ -15,13 +15,10 @@ from typing import Any, Iterable, Optional
 from behaviour.config import behaviour_preset
 from filters.config import filter_preset
 
+from .errors import ConfigError
 from .pipeline import PipelineConfig
 
 PRESETS = ("physical", "seed")
-
-
-class ConfigError(ValueError):
-    """A bad preset name, key or value: the message says which."""
 
 
 def _coerce(cls, name: str, value: Any) -> Any:

@@ -24,14 +24,11 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from . import records as r
 from . import topics as tp
+from .errors import LogError
 from .schemas import schema_bytes
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PathLike = Union[str, os.PathLike]
-
-
-class LogError(Exception):
-    """A log that cannot be read: the message names the file and the problem."""
 
 
 # ------------------------------------------------------------------ writing
@@ -133,6 +130,7 @@ class ReadStats:
     invalid_examples: list[str] = field(default_factory=list)
     unknown_topics: dict[str, int] = field(default_factory=dict)
     non_monotonic: int = 0
+    out_of_order: int = 0  # messages whose log time is below an earlier one in file order
     null_numbers: int = 0
     truncated: bool = False
     truncation: str = ""
@@ -150,8 +148,10 @@ class ReadStats:
             out.append(f"{path}: {self.invalid} invalid messages skipped ({ex})")
         if self.null_numbers:
             out.append(f"{path}: {self.null_numbers} messages had null (NaN?) numbers")
-        if self.non_monotonic:
-            out.append(f"{path}: {self.non_monotonic} messages went back in log time")
+        if self.out_of_order:
+            fixed = self.out_of_order - self.non_monotonic
+            out.append(f"{path}: {self.out_of_order} messages out of log-time order in the file"
+                       f" ({fixed} put back in order, {self.non_monotonic} too late to reorder)")
         if self.unknown_topics:
             names = ", ".join(sorted(self.unknown_topics)[:5])
             more = "" if len(self.unknown_topics) <= 5 else f" and {len(self.unknown_topics) - 5} more"
@@ -210,6 +210,7 @@ class LogReader:
         with open(self.path, "rb") as f:
             start, jumped = self._seek_start(f, schemas, channels)
             reader = StreamReader(f, skip_magic=jumped, emit_chunks=False)
+            latest = -1
             try:
                 for rec in reader.records:
                     if isinstance(rec, Schema):
@@ -224,6 +225,10 @@ class LogReader:
                             continue
                         if start is not None and rec.log_time < start:
                             continue
+                        if rec.log_time < latest:
+                            self.stats.out_of_order += 1
+                        else:
+                            latest = rec.log_time
                         yield schemas.get(ch.schema_id), ch, rec
                     elif isinstance(rec, Metadata):
                         self.stats.metadata[rec.name] = dict(rec.metadata)

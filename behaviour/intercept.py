@@ -1,0 +1,87 @@
+"""§4.1.4 intercept: where the ball will cross the goalie's line, and which block that asks for.
+
+Two rules, chosen by `cfg.intercept_frame`:
+
+* ``"robot"`` (the report's final rule): robot-relative position (x, y) and velocity
+  (vx, vy). x_new = x + vx t, y_new = y + vy t; the ball must approach (x_new < x); the
+  line through both points meets the robot's line x = 0 at POI_y = -b / m with
+  m = (x_new - x) / (y_new - y), b = x - m y. Simplified, POI_y = y - x vy / vx, which is
+  the same number and also covers vy = 0 (m infinite: the ball comes straight at the robot,
+  POI_y = y). vx = 0 (ball moving parallel to the robot's line) never reaches the formula:
+  it fails the approach check. POI_y does not depend on t (both points lie on one line);
+  t > 0 only sets the sign of the approach check.
+* ``"field"`` (the report's first rule): the same in field coordinates with the goal line
+  x = goal_line_x_mm, blocking when |POI_y| < field_post_y_mm (posts taken as +-1000). The
+  side to block is the robot-frame y of the crossing point (so left/right are the robot's).
+
+Both return an `Intercept`: the candidate action (dive_left, dive_right, squat or None),
+the POI, the ball distance and a reason fragment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+from .config import BehaviourConfig
+from .regions import to_field, to_robot
+
+
+@dataclass(frozen=True, slots=True)
+class Intercept:
+    action: Optional[str]        # "dive_left", "dive_right", "squat" or None (no block)
+    poi_y_mm: Optional[float]    # crossing point (robot y, or field y for the field rule)
+    distance_mm: float           # robot-relative ball distance
+    reason: str
+
+
+def choose_block(cfg: BehaviourConfig, poi: float, label: str, half_width: float) -> tuple[Optional[str], str]:
+    """§4.1.4: |POI_y| < half width blocks; > 100 dive left, < -100 dive right, else squat."""
+    sq = cfg.squat_half_width_mm
+    if not abs(poi) < half_width:
+        return None, f"|{label}| {abs(poi):.0f} mm >= {half_width:g} mm: no block"
+    if poi > sq:
+        return "dive_left", f"{label} {poi:.0f} mm > {sq:g} mm"
+    if poi < -sq:
+        return "dive_right", f"{label} {poi:.0f} mm < -{sq:g} mm"
+    return "squat", f"|{label}| {abs(poi):.0f} mm <= {sq:g} mm"
+
+
+def intercept_robot(cfg: BehaviourConfig, x: float, y: float, vx: float, vy: float,
+                    min_speed: float) -> Intercept:
+    dist = math.hypot(x, y)
+    t = cfg.intercept_t_s
+    x_new = x + vx * t
+    if not x_new < x or not (x - x_new) > min_speed * t:
+        if min_speed > 0.0 and x_new < x:
+            why = f"approach speed {-vx:.0f} mm/s <= {min_speed:g} mm/s: not coming"
+        else:
+            why = f"x_new {x_new:.0f} mm >= x {x:.0f} mm: ball not coming"
+        return Intercept(None, None, dist, why)
+    poi = y - x * vy / vx   # = -b/m of §4.1.4; vx != 0 here (x_new < x)
+    action, why = choose_block(cfg, poi, "POI_y", cfg.block_half_width_mm)
+    return Intercept(action, poi, dist, why)
+
+
+def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
+                    x: float, y: float, vx: float, vy: float, min_speed: float) -> Intercept:
+    """The report's first rule (§4.1.4 steps 1-5), from the pose and the relative ball."""
+    dist = math.hypot(x, y)
+    t = cfg.intercept_t_s
+    fx, fy = to_field(x, y, rtheta)
+    x_abs, y_abs = rx + fx, ry + fy
+    fvx, fvy = to_field(vx, vy, rtheta)
+    x_new, y_new = x_abs + fvx * t, y_abs + fvy * t
+    if not x_new < x_abs or not (x_abs - x_new) > min_speed * t:
+        return Intercept(None, None, dist, f"field x_new {x_new:.0f} mm >= x_abs {x_abs:.0f} mm: ball not coming")
+    a = y_new - y_abs
+    b = x_abs - x_new                      # > 0 here
+    c = a * x_abs + b * y_abs
+    poi = (c - cfg.goal_line_x_mm * a) / b  # the report's (C + 3000 A) / B for x = -3000
+    if not abs(poi) < cfg.field_post_y_mm:
+        return Intercept(None, poi, dist,
+                         f"|field POI_y| {abs(poi):.0f} mm >= {cfg.field_post_y_mm:g} mm: no block")
+    _, side_y = to_robot(cfg.goal_line_x_mm - rx, poi - ry, rtheta)
+    action, why = choose_block(cfg, side_y, "POI robot y", math.inf)
+    return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}")

@@ -1,0 +1,326 @@
+"""The dual-mode ball model of report chapter 3, as one pure step per camera frame.
+
+Two UKFs run on the same observations (§3.2.2), both in the robot frame (§3.2.1):
+
+* **moving**: state (x, y, vx, vy); time update ``x += v dt`` with friction (``friction_per_s``
+  per second, so a dropped frame changes nothing) and/or a linear rolling deceleration
+  (``decel_mm_s2``, clamped so the ball stops rather than reverses); white-noise acceleration.
+* **stationary**: state (x, y), velocity fixed at 0; position random walk.
+
+Per tick: dt from ``tick.time_ns``; odometry compensation (§3.2.3) from the change in
+cumulative odometry; head-motion inflation (§3.2.4); then, if the ball was seen, the polar
+observation is converted to Cartesian with its polar noise propagated to R, gated (§ lost and
+found) and applied to each mode. ``w = v^T Sigma_v^-1 v`` picks the mode with a threshold,
+hysteresis and a minimum dwell. See docs/filters.md for the models and their calibration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from replay import records as r
+from replay.tick import Tick
+
+from . import ukf
+from .config import FilterConfig
+
+_EMPTY4 = ([0.0, 0.0, 0.0, 0.0], [[0.0] * 4 for _ in range(4)])
+
+
+@dataclass(frozen=True)
+class ModeState:
+    """One mode's mean and covariance (read-only arrays) and its run of gate outliers."""
+
+    x: np.ndarray
+    P: np.ndarray
+    outliers: int = 0
+
+
+@dataclass(frozen=True)
+class BallState:
+    time_ns: int
+    odometry: Optional[r.Odometry] = None      # last odometry seen (sample and hold)
+    head: Optional[r.HeadAngles] = None        # last head angles seen
+    moving: Optional[ModeState] = None         # None until the first observation
+    stationary: Optional[ModeState] = None
+    mode: str = "stationary"
+    mode_since_ns: int = 0
+    frames_since_seen: int = 0
+    rejected: int = 0                          # observations ignored (non-finite, implausible)
+    repairs: int = 0                           # covariance repairs (see filters.ukf)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+# ---------------------------------------------------------------- models (batched over sigma points)
+
+
+def fx_moving(s: np.ndarray, dt: float, friction_per_s: float = 1.0, decel_mm_s2: float = 0.0) -> np.ndarray:
+    """Constant velocity with linear deceleration (stopping, never reversing) and friction."""
+    p, v = s[:, :2], s[:, 2:]
+    if decel_mm_s2 > 0.0:
+        speed = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+        inv = 1.0 / np.maximum(speed, 1e-12)
+        t = np.minimum(dt, speed / decel_mm_s2)
+        p = p + v * (t - 0.5 * decel_mm_s2 * t * t * inv)[:, None]
+        v = v * np.maximum(0.0, 1.0 - decel_mm_s2 * dt * inv)[:, None]
+    else:
+        p = p + v * dt
+    if friction_per_s != 1.0:
+        v = v * friction_per_s ** dt
+    return np.concatenate((p, v), axis=1)
+
+
+def fx_stationary(s: np.ndarray, dt: float) -> np.ndarray:
+    return s
+
+
+def hx_position(s: np.ndarray) -> np.ndarray:
+    return s[:, :2]
+
+
+# ---------------------------------------------------------------- noise models
+
+
+def polar_cov(d: float, h: float, sigma_d: float, sigma_h: float) -> np.ndarray:
+    """Cartesian covariance of a polar point (d, h) with sigmas (sigma_d, sigma_h): J diag J^T."""
+    c, s = math.cos(h), math.sin(h)
+    a, b = sigma_d * sigma_d, (d * sigma_h) ** 2
+    return np.array([[a * c * c + b * s * s, (a - b) * c * s], [(a - b) * c * s, a * s * s + b * c * c]])
+
+
+def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig):
+    """(z, R) from a detection, or None if it is unusable. §3.2.1 with §3.2.4's blur."""
+    d, h = vision.distance_mm, vision.heading_rad
+    if d is None or h is None or not (math.isfinite(d) and math.isfinite(h)):
+        return None
+    if not 0.0 < d <= cfg.max_obs_distance_mm:
+        return None
+    sd = cfg.sigma_d_frac * d + cfg.sigma_d_mm
+    sh = cfg.sigma_h_rad + (cfg.head_blur_s * head_speed if cfg.head_compensation else 0.0)
+    R = polar_cov(d, h, sd, sh)
+    R[0, 0] += cfg.r_floor_mm2
+    R[1, 1] += cfg.r_floor_mm2
+    return np.array([d * math.cos(h), d * math.sin(h)]), R
+
+
+def head_inflation(p: np.ndarray, dyaw: float, dpitch: float, cfg: FilterConfig) -> np.ndarray:
+    """§3.2.4: head motion since the last frame, as a polar position covariance at ``p``."""
+    d = math.hypot(float(p[0]), float(p[1]))
+    if d <= 0.0:
+        return np.zeros((2, 2))
+    return polar_cov(d, math.atan2(float(p[1]), float(p[0])),
+                     cfg.head_pitch_gain * abs(dpitch) * d, cfg.head_yaw_gain * abs(dyaw))
+
+
+def odometry_transform(x: np.ndarray, P: np.ndarray, fwd: float, left: float, turn: float,
+                       cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray]:
+    """§3.2.3: translate by (-forward, -left), rotate into the new frame, add odometry noise."""
+    c, s = math.cos(turn), math.sin(turn)
+    n = x.shape[0]
+    T = np.zeros((n, n))
+    T[0, 0] = T[1, 1] = c                          # rotation by -turn, on position (and velocity)
+    T[0, 1], T[1, 0] = s, -s
+    if n == 4:
+        T[2:, 2:] = T[:2, :2]
+    xs = x.copy()
+    xs[0] -= fwd
+    xs[1] -= left
+    xn = T @ xs
+    Pn = T @ P @ T.T
+    st = cfg.odo_trans_frac * math.hypot(fwd, left)
+    sth = cfg.odo_turn_frac * abs(turn)
+    J = np.array([xn[1], -xn[0]] if n == 2 else [xn[1], -xn[0], xn[3], -xn[2]]) * sth
+    Pn += J[:, None] * J[None, :]
+    Pn[0, 0] += st * st
+    Pn[1, 1] += st * st
+    return xn, 0.5 * (Pn + Pn.T)
+
+
+def linear_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Measurement update for ``h(x) = x[:2]`` given ``S = P[:2, :2] + R``.
+
+    For a linear h the unscented transform is exact, so this equals ``ukf.update`` with
+    ``hx_position`` (tests/test_ball.py checks it to 1e-9); it skips the sigma points.
+    """
+    a, b, d = S[0, 0], S[0, 1], S[1, 1]
+    det = a * d - b * b
+    SI = np.array([[d, -b], [-b, a]]) / det
+    PH = P[:, :2]
+    K = PH @ SI
+    xn = x + K @ (z - x[:2])
+    Pn = P - K @ PH.T
+    return xn, 0.5 * (Pn + Pn.T)
+
+
+def mode_weight(x: np.ndarray, P: np.ndarray) -> float:
+    """§3.2.2: w = v^T Sigma_v^-1 v from the moving mode's velocity and its 2x2 covariance."""
+    vx, vy = float(x[2]), float(x[3])
+    a, b, d = float(P[2, 2]), float(P[2, 3]), float(P[3, 3])
+    det = a * d - b * b
+    if not det > 0.0:
+        return 0.0
+    w = (d * vx * vx - 2.0 * b * vx * vy + a * vy * vy) / det
+    return w if math.isfinite(w) and w > 0.0 else 0.0
+
+
+# ---------------------------------------------------------------- the step
+
+
+def _init_mode(n: int, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> ModeState:
+    if n == 2:
+        return ModeState(_frozen(z.copy()), _frozen(R.copy()))
+    x = np.array([z[0], z[1], 0.0, 0.0])
+    P = np.zeros((4, 4))
+    P[:2, :2] = R
+    P[2, 2] = P[3, 3] = cfg.init_vel_var_mm2_s2
+    return ModeState(_frozen(x), _frozen(P))
+
+
+def _time_update(m: ModeState, dt: float, odo, head, cfg: FilterConfig) -> tuple[ModeState, int]:
+    x, P = m.x, m.P
+    if odo is not None:
+        x, P = odometry_transform(x, P, *odo, cfg)
+    n = x.shape[0]
+    if n == 4:
+        q = cfg.q_acc_mm2_s3
+        Q = np.zeros((4, 4))
+        Q[0, 0] = Q[1, 1] = q * dt ** 3 / 3.0
+        Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * dt * dt / 2.0
+        Q[2, 2] = Q[3, 3] = q * dt
+    else:
+        Q = np.eye(2) * (cfg.q_stat_mm2_s * dt)
+    if head is not None:
+        Q[:2, :2] += head_inflation(x, head[0], head[1], cfg)
+    if n == 4:                                  # nonlinear (deceleration stops the ball): UKF
+        wm, wc, c = ukf.merwe_weights(4, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
+        x, P, rep = ukf.predict(x, P, Q, fx_moving, dt, wm, wc, c,
+                                friction_per_s=cfg.friction_per_s, decel_mm_s2=cfg.decel_mm_s2)
+    else:                                       # identity: the unscented transform is exact
+        P, rep = P + Q, 0
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        return m, rep + 1                       # keep the last sound state
+    return ModeState(_frozen(x), _frozen(P), m.outliers), rep
+
+
+def _measure(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> tuple[ModeState, int]:
+    x, P = m.x, m.P
+    y0, y1 = float(z[0] - x[0]), float(z[1] - x[1])
+    a, b, d = float(P[0, 0] + R[0, 0]), float(P[0, 1] + R[0, 1]), float(P[1, 1] + R[1, 1])
+    det = a * d - b * b
+    m2 = (d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det if det > 0.0 else math.inf
+    if not m2 <= cfg.gate_chi2:                 # outside the gate: a false positive, or a kick
+        if m.outliers + 1 >= cfg.gate_reinit_frames:
+            return _init_mode(x.shape[0], z, R, cfg), 0
+        return ModeState(x, P, m.outliers + 1), 0
+    S = P[:2, :2] + R
+    xn, Pn = linear_update(x, P, z, S)
+    rep = 0
+    if not _is_pd(Pn):
+        Pn, rep = ukf.repair_psd(Pn), 1
+    if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
+        return m, rep + 1
+    return ModeState(_frozen(xn), _frozen(Pn), 0), rep
+
+
+def _is_pd(P: np.ndarray) -> bool:
+    if P.shape[0] == 2:
+        return P[0, 0] > 0.0 and P[0, 0] * P[1, 1] - P[0, 1] * P[1, 0] > 0.0
+    return ukf.is_pd(P)
+
+
+def _mode(state_mode: str, since_ns: int, now_ns: int, w: float, cfg: FilterConfig) -> tuple[str, int]:
+    if (now_ns - since_ns) * 1e-9 < cfg.mode_min_dwell_s:
+        return state_mode, since_ns
+    if state_mode == "stationary" and w > cfg.mode_threshold:
+        return "moving", now_ns
+    if state_mode == "moving" and w < cfg.mode_threshold * cfg.mode_exit_ratio:
+        return "stationary", now_ns
+    return state_mode, since_ns
+
+
+def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tuple[BallState, r.BallEstimate]:
+    now = tick.time_ns
+    prev = state if state is not None else BallState(time_ns=now, mode_since_ns=now)
+    dt = min(max((now - prev.time_ns) * 1e-9, 0.0), cfg.max_dt_s)
+
+    head, odo_now = tick.head or prev.head, tick.odometry or prev.odometry
+    dhead = None
+    head_speed = 0.0
+    if head is not None and prev.head is not None:
+        dyaw, dpitch = head.yaw_rad - prev.head.yaw_rad, head.pitch_rad - prev.head.pitch_rad
+        if dt > 0.0:
+            head_speed = math.hypot(dyaw, dpitch) / dt
+        if cfg.head_compensation and (dyaw or dpitch) and math.isfinite(dyaw + dpitch):
+            dhead = (dyaw, dpitch)
+    dodo = None
+    if cfg.odometry_compensation and odo_now is not None and prev.odometry is not None:
+        o, p = odo_now, prev.odometry
+        delta = (o.forward_mm - p.forward_mm, o.left_mm - p.left_mm, o.turn_rad - p.turn_rad)
+        if any(delta) and all(math.isfinite(v) for v in delta):
+            dodo = delta
+
+    obs = observation(tick.vision, head_speed, cfg) if tick.vision.seen else None
+    rejected = prev.rejected + (1 if tick.vision.seen and obs is None else 0)
+    mov, sta, repairs = prev.moving, prev.stationary, prev.repairs
+    mode, since = prev.mode, prev.mode_since_ns
+
+    if mov is None or sta is None:
+        if obs is not None:
+            mov, sta = _init_mode(4, *obs, cfg), _init_mode(2, *obs, cfg)
+            mode, since = "stationary", now
+    else:
+        if dt > 0.0 or dodo is not None or dhead is not None:
+            mov, r1 = _time_update(mov, dt, dodo, dhead, cfg)
+            sta, r2 = _time_update(sta, dt, dodo, dhead, cfg)
+            repairs += r1 + r2
+        if obs is not None:
+            mov, r1 = _measure(mov, *obs, cfg)
+            sta, r2 = _measure(sta, *obs, cfg)
+            repairs += r1 + r2
+
+    seen = obs is not None
+    fss = 0 if seen else prev.frames_since_seen + 1
+    valid = mov is not None
+    w = mode_weight(mov.x, mov.P) if valid else 0.0
+    if valid:
+        mode, since = _mode(mode, since, now, w, cfg)
+
+    new_state = BallState(now, odo_now, head, mov, sta, mode, since, fss, rejected, repairs)
+    return new_state, estimate(tick, new_state, w)
+
+
+def estimate(tick: Tick, st: BallState, w: float) -> r.BallEstimate:
+    """The output record for a state (robot frame, and field frame via ``tick.pose``)."""
+    pose = tick.pose
+    px, py, pth = (pose.x_mm, pose.y_mm, pose.theta_rad) if pose is not None else (0.0, 0.0, 0.0)
+    if st.moving is None or st.stationary is None:
+        mx, mP = _EMPTY4
+        moving = r.ModeEstimate(x=mx, cov=mP)
+        stationary = r.ModeEstimate(x=mx[:2], cov=[row[:2] for row in mP[:2]])
+        return r.BallEstimate(frame=tick.frame, mode="stationary", weight=0.0, x_mm=0.0, y_mm=0.0,
+                              vx_mm_s=0.0, vy_mm_s=0.0, cov=stationary.cov, moving=moving,
+                              stationary=stationary, seen=False,
+                              frames_since_seen=st.frames_since_seen, field_x_mm=float(px),
+                              field_y_mm=float(py), valid=False)
+    moving = r.ModeEstimate(x=st.moving.x.tolist(), cov=st.moving.P.tolist())
+    stationary = r.ModeEstimate(x=st.stationary.x.tolist(), cov=st.stationary.P.tolist())
+    if st.mode == "moving":
+        x, y, vx, vy = moving.x
+        cov = moving.cov
+    else:
+        (x, y), vx, vy = stationary.x, 0.0, 0.0
+        cov = stationary.cov
+    c, s = math.cos(pth), math.sin(pth)
+    return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=float(w), x_mm=x, y_mm=y,
+                          vx_mm_s=vx, vy_mm_s=vy, cov=cov, moving=moving, stationary=stationary,
+                          seen=st.frames_since_seen == 0, frames_since_seen=st.frames_since_seen,
+                          field_x_mm=float(px + c * x - s * y), field_y_mm=float(py + s * x + c * y),
+                          valid=True)

@@ -1,0 +1,16 @@
+"""``offnao sim SCENARIO --seed N --out LOG.mcap``: record a log from the 2D simulation."""
+
+from __future__ import annotations
+
+import sys
+
+
+def run_sim(args) -> int:
+    from sim2d.run import run_scenario
+    params = {k: getattr(args, k) for k in ("shots", "trials", "minutes", "variant")
+              if getattr(args, k) is not None}
+    result = run_scenario(args.scenario, seed=args.seed, out=args.out, progress=sys.stderr.isatty(),
+                          preset=args.preset, field=args.field, **params)
+    print(result.summary_line())
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,83 @@
+"""``offnao demo``: the main job on the embedded default.
+
+Simulates a short penalty shoot-out and a short match, replays both (checking that the
+replay reproduces the online outputs exactly), and writes ``out/``: the logs, annotated
+logs, ``.rrd`` recordings, an ``.mp4`` of the goalie, and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from replay.annotate import AnnotatedWriter
+from replay.compare import check
+from replay.config import preset
+from replay.replayer import Replayer
+
+from .summary import ReplaySummary, progress
+
+PENALTY_SHOTS = 5
+MATCH_MINUTES = 0.5
+
+
+def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
+    from . import render
+    rp = Replayer(log, preset("physical"))
+    summary = ReplaySummary()
+    results = []
+    ann = AnnotatedWriter(out / f"{stem}.annotated.mcap", source=log.name)
+    try:
+        def feed():
+            for res in progress(rp.run(tap=ann.group), str(log), f"replay {stem}"):
+                summary.add(res)
+                ann.results([res])
+                results.append(res)
+                yield res
+        rep = check(feed())
+    finally:
+        ann.close()
+    rrd = out / f"{stem}.rrd"
+    render.write_rrd(results, rrd, recording_name=stem)
+    d = {"log": str(log), "rrd": str(rrd), "annotated": str(out / f"{stem}.annotated.mcap"),
+         "replay": summary.to_dict(), "check_ok": rep.ok, "check": rep.summary()}
+    if video:
+        from .video import write_mp4
+        mp4 = out / f"{stem}.mp4"
+        v = write_mp4(results, mp4)
+        d["mp4"] = str(mp4)
+        d["mp4_frames"] = v.frames
+    return d
+
+
+def run_demo(args) -> int:
+    from sim2d.run import run_scenario
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
+    report: dict = {}
+    pen = run_scenario("penalty", seed=args.seed, out=out / "penalty.mcap", progress=tty, shots=PENALTY_SHOTS)
+    print(f"penalty: {pen.summary_line()}")
+    report["penalty"] = {"sim": pen.to_dict(), **_replay(out / "penalty.mcap", out, "penalty", video=True)}
+    match = run_scenario("match", seed=args.seed, out=out / "match.mcap", progress=tty, minutes=MATCH_MINUTES)
+    print(f"match: {match.summary_line()}")
+    report["match"] = {"sim": match.to_dict(), **_replay(out / "match.mcap", out, "match", video=False)}
+    report["seconds"] = round(time.perf_counter() - t0, 2)
+    (out / "summary.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=str))
+    for name in ("penalty", "match"):
+        r = report[name]
+        rs = r["replay"]
+        rmse = f"{rs['ball_rmse_mm']:.0f} mm" if rs["ball_rmse_mm"] is not None else "n/a"
+        acts = ", ".join(f"{k} {v}" for k, v in sorted(rs["actions"].items(), key=lambda kv: -kv[1]))
+        print(f"{name}: {rs['ticks']} ticks replayed, replay exact: {r['check_ok']}, "
+              f"ball RMSE vs truth {rmse}; goalie actions: {acts}")
+    print(f"wrote {out}/: penalty.mcap match.mcap *.annotated.mcap penalty.rrd match.rrd "
+          f"penalty.mp4 summary.json ({report['seconds']} s)")
+    print("open a recording with: .venv/bin/rerun out/penalty.rrd")
+    ok = report["penalty"]["check_ok"] and report["match"]["check_ok"]
+    if not ok:
+        print("demo: replay did not reproduce the online outputs exactly", file=sys.stderr)
+    return 0 if ok else 1

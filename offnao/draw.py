@@ -1,0 +1,285 @@
+"""Geometry shared by the Rerun and video sinks: frames, ellipses, the goalie's line.
+
+Everything here is plain numpy and works on stacked arrays (one row per tick), so the
+Rerun sink can compute 10,000 ellipses in one call and the video sink the same helpers on
+one row. Field frame: origin at the centre spot, x to the opponent goal, y left, mm.
+Robot frame: x forward, y left. Nothing here draws; it returns coordinates.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Iterator, Optional
+
+import numpy as np
+
+# Goalie ranges on the robot's own y axis (robot frame x = 0): the report's squat and dive
+# ranges (intercept within +-SQUAT -> squat, within +-DIVE -> dive).
+SQUAT_RANGE_MM = 100.0
+DIVE_RANGE_MM = 800.0
+# Covariance ellipses and variance circles are drawn at this many standard deviations.
+N_SIGMA = 2.0
+# Velocity arrows show where the ball would be after this long.
+VELOCITY_HORIZON_S = 1.0
+ELLIPSE_POINTS = 32
+
+# The mode weight threshold, if no config gives one (filters' report constant).
+DEFAULT_W_THRESHOLD = 3.5e-3
+_THRESHOLD_NAMES = ("mode_threshold", "w_threshold", "weight_threshold", "moving_threshold",
+                    "stationary_threshold", "mode_weight_threshold", "switch_threshold")
+
+
+def w_threshold(config: Any = None, threshold: Optional[float] = None) -> float:
+    """The mode weight threshold: the explicit value, else one read from a config object
+    (a PipelineConfig, a FilterConfig, or anything with one of the usual names), else the
+    default."""
+    if threshold is not None:
+        return float(threshold)
+    for obj in (getattr(config, "filters", None), config):
+        if obj is None:
+            continue
+        for name in _THRESHOLD_NAMES:
+            v = getattr(obj, name, None)
+            if isinstance(v, (int, float)):
+                return float(v)
+    return DEFAULT_W_THRESHOLD
+
+
+# ---------------------------------------------------------------- frames
+
+
+def rot(theta: np.ndarray) -> np.ndarray:
+    """(N,) angles -> (N, 2, 2) rotation matrices."""
+    theta = np.asarray(theta, dtype=np.float64)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def robot_to_field(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """Robot-frame points to the field frame.
+
+    pose: (N, 3) x, y, theta; rel: (N, 2) or (N, K, 2) robot-frame points. Returns the same
+    shape as rel."""
+    pose = np.asarray(pose, dtype=np.float64)
+    rel = np.asarray(rel, dtype=np.float64)
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    if rel.ndim == 3:
+        c, s = c[:, None], s[:, None]
+        x0, y0 = pose[:, 0, None], pose[:, 1, None]
+    else:
+        x0, y0 = pose[:, 0], pose[:, 1]
+    x = x0 + c * rel[..., 0] - s * rel[..., 1]
+    y = y0 + s * rel[..., 0] + c * rel[..., 1]
+    return np.stack([x, y], -1)
+
+
+def rotate_vectors(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate (N, 2) robot-frame vectors (velocities) by (N,) angles into the field."""
+    theta = np.asarray(theta, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], -1)
+
+
+def rotate_cov(theta: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) robot-frame covariances to the field: R C R^T."""
+    r = rot(theta)
+    return r @ np.asarray(cov, dtype=np.float64) @ np.swapaxes(r, -1, -2)
+
+
+def polar_to_robot(distance: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Robot-relative polar (distance, heading) to robot-frame (x, y)."""
+    d = np.asarray(distance, dtype=np.float64)
+    h = np.asarray(heading, dtype=np.float64)
+    return np.stack([d * np.cos(h), d * np.sin(h)], -1)
+
+
+# ---------------------------------------------------------------- shapes
+
+
+def _unit_circle(n: int) -> np.ndarray:
+    t = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    return np.stack([np.cos(t), np.sin(t)], -1)  # (n+1, 2), closed
+
+
+def cov_ellipses(mean: np.ndarray, cov: np.ndarray, n_sigma: float = N_SIGMA,
+                 n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Closed polygons of covariance ellipses: mean (N, 2), cov (N, 2, 2) -> (N, n+1, 2).
+
+    Rotated ellipses (Rerun's Ellipses2D has no rotation, so they are drawn as line strips).
+    A non-finite or non-positive covariance gives a degenerate polygon at the mean."""
+    mean = np.asarray(mean, dtype=np.float64).reshape(-1, 2)
+    cov = np.asarray(cov, dtype=np.float64).reshape(-1, 2, 2)
+    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    sym = np.where(np.isfinite(sym), sym, 0.0)
+    vals, vecs = np.linalg.eigh(sym)                        # ascending, columns are vectors
+    axes = vecs * (n_sigma * np.sqrt(np.clip(vals, 0.0, None)))[:, None, :]
+    return mean[:, None, :] + _unit_circle(n) @ np.swapaxes(axes, -1, -2)
+
+
+def circles(centre: np.ndarray, radius: np.ndarray, n: int = ELLIPSE_POINTS) -> np.ndarray:
+    """Closed circle polygons: centre (N, 2), radius (N,) -> (N, n+1, 2)."""
+    centre = np.asarray(centre, dtype=np.float64).reshape(-1, 2)
+    radius = np.asarray(radius, dtype=np.float64).reshape(-1)
+    return centre[:, None, :] + radius[:, None, None] * _unit_circle(n)[None]
+
+
+def heading_arrows(pose: np.ndarray, length: float = 250.0) -> np.ndarray:
+    """(N, 3) poses -> (N, 2) heading vectors of the given length."""
+    pose = np.asarray(pose, dtype=np.float64)
+    return length * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], -1)
+
+
+@dataclass(frozen=True)
+class GoalieLine:
+    """The goalie's line (its own y axis, x = 0 in the robot frame) in the field frame."""
+
+    squat: np.ndarray   # (N, 2, 2): the squat range segment, y in [-100, 100]
+    dive: np.ndarray    # (N, 2, 2, 2): two segments, y in [-800, -100] and [100, 800]
+    point: np.ndarray   # (N, 2): the intercept point (nan where none)
+
+
+def goalie_line(pose: np.ndarray, intercept_y: np.ndarray,
+                squat_mm: float = SQUAT_RANGE_MM, dive_mm: float = DIVE_RANGE_MM) -> GoalieLine:
+    """Squat and dive ranges on the robot's x = 0 line, and the intercept point
+    (intercept_y is robot-relative y on that line; nan where the decision has none)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    n = len(pose)
+    ys = np.array([-dive_mm, -squat_mm, squat_mm, dive_mm])
+    rel = np.zeros((n, 4, 2))
+    rel[:, :, 1] = ys
+    f = robot_to_field(pose, rel)                              # (N, 4, 2)
+    squat = f[:, 1:3]
+    dive = np.stack([f[:, 0:2], f[:, 2:4]], 1)
+    iy = np.asarray(intercept_y, dtype=np.float64).reshape(n)
+    point = robot_to_field(pose, np.stack([np.zeros(n), iy], -1))
+    return GoalieLine(squat, dive, point)
+
+
+# ---------------------------------------------------------------- field
+
+
+@dataclass(frozen=True)
+class FieldLayers:
+    markings: list[np.ndarray]   # outline, halfway line
+    boxes: list[np.ndarray]      # goal boxes
+    goals: list[np.ndarray]      # goal frames behind the goal lines
+    circle: list[np.ndarray]     # centre circle
+    spots: np.ndarray            # (K, 2): centre spot and penalty spots
+    posts: np.ndarray            # (4, 2): goal posts
+
+
+def field_layers(field) -> FieldLayers:
+    """Sort ``field.lines()`` into markings, boxes, goals and the centre circle (by their
+    geometry, so a change to lines() keeps working), plus spots and posts."""
+    hl, hw = field.length_mm / 2, field.width_mm / 2
+    markings, boxes, goals, circle = [], [], [], []
+    for line in field.lines():
+        a = np.asarray(line, dtype=np.float64)
+        if len(a) > 8:
+            circle.append(a)
+        elif np.abs(a[:, 0]).max() > hl + 1e-6:
+            goals.append(a)
+        elif len(a) == 4 and np.abs(a[:, 1]).max() < hw - 1e-6:
+            boxes.append(a)
+        else:
+            markings.append(a)
+    spot = hl - field.penalty_spot_mm
+    spots = np.array([[0.0, 0.0], [-spot, 0.0], [spot, 0.0]])
+    gy = field.goal_post_y_mm
+    posts = np.array([[-hl, -gy], [-hl, gy], [hl, -gy], [hl, gy]])
+    return FieldLayers(markings, boxes, goals, circle, spots, posts)
+
+
+def field_extent(field) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) of the field with its border."""
+    hl = field.length_mm / 2 + field.border_mm
+    hw = field.width_mm / 2 + field.border_mm
+    return -hl, hl, -hw, hw
+
+
+# ---------------------------------------------------------------- per-tick extraction
+
+
+def pose_array(pose) -> tuple[float, float, float]:
+    """A RobotPose (or None) as (x, y, theta); None is the identity pose."""
+    if pose is None:
+        return (0.0, 0.0, 0.0)
+    return (pose.x_mm, pose.y_mm, pose.theta_rad)
+
+
+def cov2(m, i: int = 0) -> list[list[float]]:
+    """The 2x2 block at (i, i) of a covariance given as nested lists (nan if too small)."""
+    try:
+        return [[float(m[i][i]), float(m[i][i + 1])], [float(m[i + 1][i]), float(m[i + 1][i + 1])]]
+    except (IndexError, TypeError):
+        return [[math.nan, math.nan], [math.nan, math.nan]]
+
+
+def pick_robot(results: Iterable, robot: Optional[int] = None,
+               lookahead: int = 512) -> tuple[Optional[int], Iterator]:
+    """The robot a single-robot sink follows, and the results to iterate (unconsumed).
+
+    The given robot; else the first robot whose tick.info.role is "goalie" within the first
+    `lookahead` results; else the lowest robot number among them. Peeks without losing
+    anything, so `results` may be a generator."""
+    it = iter(results)
+    if robot is not None:
+        return robot, it
+    head: list = []
+    chosen: Optional[int] = None
+    for res in it:
+        head.append(res)
+        if res.tick.role == "goalie":
+            chosen = res.robot
+            break
+        if len(head) >= lookahead:
+            break
+    if chosen is None and head:
+        chosen = min(res.robot for res in head)
+    return chosen, itertools.chain(head, it)
+
+
+# ---------------------------------------------------------------- colours (RGB 0-255), both sinks
+FIELD_GREEN = (34, 120, 52)
+LINE_WHITE = (240, 240, 240)
+GOAL_YELLOW = (235, 210, 40)
+TRUTH_BALL = (255, 255, 255)
+TRUTH_ROBOT = (180, 180, 180)
+VISION = (255, 80, 200)
+MOVING = (255, 140, 0)
+STATIONARY = (60, 170, 255)
+TEAM = (170, 90, 255)
+INTERCEPT = (255, 40, 40)
+SQUAT = (255, 230, 60)
+DIVE = (255, 110, 60)
+DIM = 0.45            # the unchosen mode is drawn at this brightness
+THRESHOLD = (200, 200, 200)
+
+# one colour per robot number (cycled)
+ROBOT_COLOURS = [(40, 100, 255), (0, 220, 220), (255, 90, 90), (255, 200, 0), (120, 255, 120),
+                 (230, 120, 255)]
+
+# state timeline / enum colours (cycled over the values seen)
+PALETTE = [(76, 175, 80), (33, 150, 243), (255, 193, 7), (244, 67, 54), (156, 39, 176),
+           (0, 188, 212), (255, 87, 34), (121, 85, 72), (96, 125, 139), (205, 220, 57),
+           (233, 30, 99), (63, 81, 181)]
+
+
+def robot_colour(robot: int) -> tuple[int, int, int]:
+    return ROBOT_COLOURS[(int(robot) - 1) % len(ROBOT_COLOURS)]
+
+
+def dim(c: tuple[int, int, int], f: float = DIM) -> tuple[int, int, int]:
+    return tuple(int(v * f) for v in c)  # type: ignore[return-value]
+
+
+def rgba32(c: tuple[int, int, int], a: int = 255) -> int:
+    """An RGB triple as Rerun's packed 0xRRGGBBAA."""
+    return (c[0] << 24) | (c[1] << 16) | (c[2] << 8) | a
+
+
+def bgr(c: tuple[int, int, int]) -> tuple[int, int, int]:
+    return (c[2], c[1], c[0])

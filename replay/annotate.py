@@ -1,0 +1,47 @@
+"""Writing an annotated log: the inputs, the recomputed outputs, and the logged outputs
+under ``/logged/...`` where they differ. Readable by offnao and by Foxglove (JSON schemas)."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from . import topics as tp
+from .compare import PAIRS, first_difference
+from .frames import TickResult
+from .log import LogMessage, LogWriter, PathLike
+
+
+class AnnotatedWriter:
+    """Use as ``Replayer.run(tap=w.group)`` and call ``w.results(...)`` for each tick."""
+
+    def __init__(self, path: PathLike, **metadata: str) -> None:
+        self.writer = LogWriter(path, metadata={"annotated": "true", **metadata})
+        self.differing = 0
+
+    def group(self, msgs: list[LogMessage]) -> None:
+        """Copy one time group's messages, except logged outputs (they are written beside
+        the recomputed ones by ``results``)."""
+        for m in msgs:
+            info = tp.parse(m.topic)
+            if m.status == "ok":
+                if info is not None and info.kind in ("output", "logged"):
+                    continue
+                self.writer.write(m.topic, m.record, m.log_time_ns)
+            elif m.status == "unknown":
+                self.writer.write_raw(m.topic, m.schema_name, m.schema_data, m.data, m.log_time_ns,
+                                      schema_encoding=m.schema_encoding or "jsonschema")
+
+    def results(self, results: Iterable[TickResult]) -> None:
+        for res in results:
+            for suffix, out_name, logged_name in PAIRS:
+                ours = getattr(res.outputs, out_name)
+                logged = getattr(res, logged_name)
+                if ours is not None:
+                    self.writer.write(tp.robot_topic(res.robot, suffix), ours, res.time_ns)
+                if logged is not None and (ours is None or first_difference(logged, ours)):
+                    self.differing += 1
+                    self.writer.write(tp.LOGGED_PREFIX + tp.robot_topic(res.robot, suffix), logged,
+                                      res.time_ns)
+
+    def close(self) -> None:
+        self.writer.close()

@@ -1,0 +1,72 @@
+"""Rebuilding robot ticks from a log's message stream (sample-and-hold).
+
+The rule (docs/log-format.md): a robot's tick is defined by its ``/robot/N/vision/ball``
+message; its inputs are that robot's latest message of each input topic whose log time is
+at or before the vision message's, and the team packets received since its previous tick.
+Messages are grouped by log time; within a group every input is applied before any tick is
+built, so an input written after the vision message at the same log time still counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+from . import records as r
+from .tick import Tick
+
+_HELD = {
+    "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
+}
+
+
+@dataclass(frozen=True)
+class Held:
+    """One robot's held inputs between ticks (immutable: a checkpoint is a reference)."""
+
+    odometry: Optional[r.Odometry] = None
+    head: Optional[r.HeadAngles] = None
+    pose: Optional[r.RobotPose] = None
+    motion: Optional[r.MotionState] = None
+    info: Optional[r.RobotInfo] = None
+    team_rx: tuple[r.TeamPacket, ...] = ()
+
+
+@dataclass(frozen=True)
+class HeldWorld:
+    """Everything sample-and-held across robots: per-robot inputs, game state, truth."""
+
+    robots: dict[int, Held] = field(default_factory=dict)
+    game: Optional[r.GameState] = None
+    truth_ball: Optional[r.TruthBall] = None
+    truth_robots: dict[int, r.TruthRobot] = field(default_factory=dict)
+
+    def apply(self, suffix: str, robot: Optional[int], record: r.Record) -> "HeldWorld":
+        """The world after one input, game or truth message (a new object; self unchanged)."""
+        if isinstance(record, r.GameState):
+            return replace(self, game=record)
+        if isinstance(record, r.TruthBall):
+            return replace(self, truth_ball=record)
+        if isinstance(record, r.TruthRobot) and robot is not None:
+            return replace(self, truth_robots={**self.truth_robots, robot: record})
+        if robot is None:
+            return self
+        held = self.robots.get(robot, Held())
+        if isinstance(record, r.TeamPacket):
+            held = replace(held, team_rx=held.team_rx + (record,))
+        elif suffix in _HELD:
+            held = replace(held, **{_HELD[suffix]: record})
+        else:
+            return self
+        return replace(self, robots={**self.robots, robot: held})
+
+    def tick(self, robot: int, vision: r.VisionBall, time_ns: int) -> tuple["HeldWorld", Tick]:
+        """Build robot's tick and clear its received-packet buffer."""
+        held = self.robots.get(robot, Held())
+        tick = Tick(robot=robot, frame=vision.frame, time_ns=time_ns, vision=vision,
+                    odometry=held.odometry, head=held.head, pose=held.pose, motion=held.motion,
+                    info=held.info, game=self.game, team_rx=held.team_rx)
+        if held.team_rx:
+            held = replace(held, team_rx=())
+            return replace(self, robots={**self.robots, robot: held}), tick
+        return self, tick

@@ -1,0 +1,136 @@
+"""Synthetic TickResults for the sink tests: two robots (1 = goalie, 2 = striker) and a
+ball rolling towards our goal, with made-up but plausible estimates and decisions.
+
+It does not need filters/ or behaviour/: if ``replay.frames`` (which imports the pipeline)
+cannot be imported yet, stand-ins with the same attribute names are used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+from replay import records as r
+from replay.tick import Tick
+
+try:  # the real types, once filters/ and behaviour/ exist
+    from replay.frames import TickResult
+    from replay.pipeline import Outputs
+    REAL_TYPES = True
+except ImportError:  # pragma: no cover - depends on the other packages' progress
+    REAL_TYPES = False
+
+    @dataclass(frozen=True)
+    class Outputs:  # type: ignore[no-redef]
+        ball: r.BallEstimate
+        team_ball: r.TeamBall
+        packet: r.TeamPacket
+        decision: Optional[r.GoalieDecision] = None
+
+    @dataclass(frozen=True)
+    class TickResult:  # type: ignore[no-redef]
+        tick: Tick
+        outputs: Outputs
+        logged_ball: Optional[r.BallEstimate] = None
+        logged_team_ball: Optional[r.TeamBall] = None
+        logged_decision: Optional[r.GoalieDecision] = None
+        truth_ball: Optional[r.TruthBall] = None
+        truth_robots: dict = field(default_factory=dict)
+
+        @property
+        def robot(self) -> int:
+            return self.tick.robot
+
+        @property
+        def frame(self) -> int:
+            return self.tick.frame
+
+        @property
+        def time_ns(self) -> int:
+            return self.tick.time_ns
+
+
+POSES = {1: (-2800.0, 0.0, 0.0), 2: (300.0, 600.0, math.pi * 0.9)}
+ROLES = {1: "goalie", 2: "striker"}
+DT_NS = 33_333_333
+
+
+def _to_robot(pose, x, y):
+    px, py, th = pose
+    dx, dy = x - px, y - py
+    c, s = math.cos(th), math.sin(th)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _rot_v(th, vx, vy):
+    c, s = math.cos(th), math.sin(th)
+    return c * vx + s * vy, -s * vx + c * vy
+
+
+def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_000_000,
+                 goalie_state_every: int = 20) -> list:
+    """2 * ticks_per_robot TickResults in log-time order (robots interleaved)."""
+    out = []
+    n = ticks_per_robot
+    for k in range(n):
+        for j, rid in enumerate(robots):
+            t_ns = t0_ns + k * DT_NS + j * 5_000_000
+            t = (t_ns - t0_ns) / 1e9
+            frame = 100 + k
+            # the ball rolls from (1500, 800) towards (-3000, -200), slowing down
+            u = min(1.0, t / 3.5)
+            bx, by = 1500.0 - 4500.0 * u, 800.0 - 1000.0 * u
+            bvx, bvy = (-1285.0, -285.0) if u < 1.0 else (0.0, 0.0)
+            pose = POSES[rid]
+            wobble = 20.0 * math.sin(0.3 * k + rid)
+            pose = (pose[0] + wobble, pose[1] - wobble, pose[2] + 0.01 * math.sin(0.1 * k))
+            rx, ry = _to_robot(pose, bx, by)
+            rvx, rvy = _rot_v(pose[2], bvx, bvy)
+            seen = (k % 7) != 3
+            d, h = math.hypot(rx, ry), math.atan2(ry, rx)
+            vision = r.VisionBall(frame=frame, seen=seen, distance_mm=d * 1.02 if seen else None,
+                                  heading_rad=h + 0.01 if seen else None, camera="top" if seen else None)
+            rpose = r.RobotPose(x_mm=pose[0], y_mm=pose[1], theta_rad=pose[2],
+                                cov=[[900.0 + 10 * k, 50.0, 0.0], [50.0, 400.0, 0.0], [0.0, 0.0, 0.01]])
+            w = 1e-3 * (1.0 + 8.0 * (0.5 + 0.5 * math.sin(0.2 * k)))
+            mode = "moving" if w < 3.5e-3 else "stationary"
+            mov = r.ModeEstimate(x=[rx + 15.0, ry - 10.0, rvx, rvy],
+                                 cov=[[2500.0, 300.0, 0, 0], [300.0, 900.0, 0, 0],
+                                      [0, 0, 40000.0, 0], [0, 0, 0, 40000.0]])
+            sta = r.ModeEstimate(x=[rx - 20.0, ry + 5.0], cov=[[1600.0, -200.0], [-200.0, 2500.0]])
+            chosen = mov if mode == "moving" else sta
+            vx, vy = (mov.x[2], mov.x[3]) if mode == "moving" else (0.0, 0.0)
+            fx = pose[0] + math.cos(pose[2]) * chosen.x[0] - math.sin(pose[2]) * chosen.x[1]
+            fy = pose[1] + math.sin(pose[2]) * chosen.x[0] + math.cos(pose[2]) * chosen.x[1]
+            ball = r.BallEstimate(frame=frame, mode=mode, weight=w, x_mm=chosen.x[0], y_mm=chosen.x[1],
+                                  vx_mm_s=vx, vy_mm_s=vy, cov=[row[:] for row in chosen.cov],
+                                  moving=mov, stationary=sta, seen=seen,
+                                  frames_since_seen=0 if seen else 1, field_x_mm=fx, field_y_mm=fy)
+            team = r.TeamBall(frame=frame, x_mm=bx + 30.0, y_mm=by - 30.0, var_mm2=10000.0 + 100.0 * k,
+                              contributors=list(robots), valid=k > 2)
+            packet = r.TeamPacket(sender=rid, ball_x_mm=fx, ball_y_mm=fy, ball_var_mm2=5000.0, sent_ns=t_ns)
+            decision = None
+            if ROLES[rid] == "goalie":
+                states = ("wait", "track", "defend", "dive")
+                state = states[min(k // goalie_state_every, len(states) - 1)]
+                action = {"wait": "stand", "track": "walk", "defend": "squat", "dive": "dive_right"}[state]
+                iy = ry - rvy / (rvx if rvx else 1.0) * rx if state in ("defend", "dive") else None
+                decision = r.GoalieDecision(
+                    frame=frame, state=state, action=action,
+                    reason=f"{state}: ball {d:.0f} mm, speed {math.hypot(bvx, bvy):.0f} mm/s",
+                    head=r.HeadCommand(mode="track"), intercept_y_mm=iy,
+                    region="centre" if state != "wait" else None)
+            stance = "squat" if decision is not None and decision.action == "squat" else "stand"
+            tick = Tick(robot=rid, frame=frame, time_ns=t_ns, vision=vision,
+                        odometry=r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0),
+                        pose=rpose, motion=r.MotionState(stance=stance),
+                        info=r.RobotInfo(player=rid, team=1, role=ROLES[rid]),
+                        game=r.GameState(state="playing"))
+            truth = r.TruthBall(x_mm=bx, y_mm=by, vx_mm_s=bvx, vy_mm_s=bvy)
+            truth_robots = {i: r.TruthRobot(x_mm=POSES[i][0], y_mm=POSES[i][1], theta_rad=POSES[i][2],
+                                            stance="stand") for i in robots}
+            out.append(TickResult(tick=tick, outputs=Outputs(ball, team, packet, decision),
+                                  logged_ball=ball, logged_team_ball=team, logged_decision=decision,
+                                  truth_ball=truth, truth_robots=truth_robots))
+    return out
