@@ -32,20 +32,20 @@ class BehaviourConfig:
     find_bottom_scan_s: float = 2.0        # §4.1.1 (ours): head scan with the bottom camera first ...
     find_top_scan_s: float = 2.0           # §4.1.1 (ours): ... then with the top camera, then oscillate
     find_osc_amplitude_deg: float = 60.0   # §4.1.1: oscillate by own heading, "an angle of 60 degrees"
-    find_turn_rad: float = 0.6             # §4.1.1 (ours): turn request while oscillating
+    find_osc_tolerance_rad: float = 0.1    # §4.1.1 (ours): reverse this close to the +-amplitude
     far_half_x_mm: float = 0.0             # §4.1.1/§4.1.2: ball field x >= this is "the far half"
     camera_near_mm: float = 800.0          # §4.3/§6.3 (ours): switch to the bottom camera below this ...
-    camera_far_mm: float = 1200.0          # ... and back to the top camera above this (hysteresis)
+    camera_far_mm: float = 1200.0          # §4.3/§6.3 (ours): back to the top camera above this
 
     # ------------------------------------------------------------ patrol (§4.1.2)
     region_side_deg: float = 38.0          # §4.1.2: left above 38 deg, right below -38 deg
     region_centre_deg: float = 33.0        # §4.1.2: centre within +-33 deg (5 deg hysteresis band)
     left_target_x_mm: float = -2670.0      # §4.1.2 left region target
-    left_target_y_mm: float = 520.0
+    left_target_y_mm: float = 520.0        # §4.1.2
     centre_target_x_mm: float = -2600.0    # §4.1.2 centre region target (40 cm off the line)
-    centre_target_y_mm: float = 0.0
+    centre_target_y_mm: float = 0.0        # §4.1.2
     right_target_x_mm: float = -2670.0     # §4.1.2 right region target
-    right_target_y_mm: float = -520.0
+    right_target_y_mm: float = -520.0      # §4.1.2
     arrive_mm: float = 100.0               # §4.1.2: within 10 cm the current region is updated
     face_ball_deg: float = 45.0            # §4.1.2: turn to the ball only past 45 deg relative
     face_ball_done_deg: float = 10.0       # §4.1.2 (ours): ... and keep turning until within this
@@ -53,7 +53,7 @@ class BehaviourConfig:
 
     # ------------------------------------------------------------ localise (§4.1.3)
     localised_pos_sd_mm: float = 300.0     # §4.1.3 footnote 1 (ours): sqrt(var_x + var_y) below this ...
-    localised_theta_sd_rad: float = 0.3    # ... and sqrt(var_theta) below this (17 deg) = localised
+    localised_theta_sd_rad: float = 0.3    # §4.1.3 (ours): ... and sqrt(var_theta) below this (17 deg)
     seen_while_frames: int = 30            # §4.1.3 (ours): "seen the ball for a while" = 30 frames in a row
     not_seen_while_frames: int = 90        # §4.1.3 (ours): "not seen the ball for a while" = 90 frames unseen
     stationary_sure_frames: int = 15       # §4.1.3 (ours): "sure the ball is not moving" = stationary 15 frames
@@ -82,20 +82,20 @@ class BehaviourConfig:
     attack_box_abs_y_mm: float = 1500.0    # §4.1.5: ... and |y| < 1500
     attack_exit_margin_mm: float = 200.0   # §4.1.5 (ours): keep attacking until 200 mm past either rule
     target_goal_x_mm: float = 3000.0       # §4.1.5: the striker aims at the opponent goal centre
-    target_goal_y_mm: float = 0.0
-    striker_behind_mm: float = 180.0       # striker (ours): line up this far behind the ball
-    striker_avoid_mm: float = 300.0        # striker (ours): go round the ball at this distance
+    target_goal_y_mm: float = 0.0          # §4.1.5
+    striker_behind_mm: float = 180.0       # §4.1.5 striker (ours): line up this far behind the ball
+    striker_avoid_mm: float = 300.0        # §4.1.5 striker (ours): go round the ball at this distance
     striker_ball_lead_s: float = 0.3       # §6.1: the striker uses the ball's velocity (lead time)
-    kick_x_min_mm: float = 80.0            # striker (ours): kick box, ball robot-relative x ...
-    kick_x_max_mm: float = 260.0
-    kick_abs_y_mm: float = 120.0           # ... and |y|
-    kick_angle_deg: float = 15.0           # striker (ours): heading error allowed for a kick
+    kick_x_min_mm: float = 80.0            # §4.1.5 striker (ours): kick box, ball robot-relative x ...
+    kick_x_max_mm: float = 260.0           # §4.1.5 striker (ours)
+    kick_abs_y_mm: float = 120.0           # §4.1.5 striker (ours): ... and |y|
+    kick_angle_deg: float = 15.0           # §4.1.5 striker (ours): heading error allowed for a kick
     goalie_kick_angle_deg: float = 30.0    # §4.1.5: the goalie's lowered thresholds for kicking ...
-    kick_loc_sd_mm: float = 300.0          # striker (ours): kick only if pose sd below this
+    kick_loc_sd_mm: float = 300.0          # §4.1.5 striker (ours): kick only if pose sd below this
     goalie_kick_loc_sd_mm: float = 800.0   # §4.1.5: ... its localisation threshold is lowered
-    side_kick_angle_deg: float = 60.0      # striker (ours): side kick when the forward line-up is this far off
+    side_kick_angle_deg: float = 60.0      # §4.1.5 striker (ours): side kick when the forward line-up is this far off
     goalie_side_kick_angle_deg: float = 100.0  # §4.1.5/§6.3: forward kick preferred by the goalie
-    kick_cooldown_frames: int = 30         # striker (ours): one kick request, then wait this long
+    kick_cooldown_frames: int = 30         # §4.1.5 striker (ours): one kick request, then wait this long
 
     # ------------------------------------------------------------ reposition (§4.1.6)
     reposition_theta_deg: float = 20.0     # §4.1.6 (ours): arrived = within arrive_mm and this heading
@@ -106,12 +106,12 @@ class BehaviourConfig:
     # ------------------------------------------------------------ penalty goalie (§4.3)
     penalty_confirm_frames: int = 7        # §4.3 "the same rule" (physical: 3, see docs)
     penalty_dive_distance_mm: float = 1400.0  # §4.3 same rule as §4.1.4
-    penalty_squat_distance_mm: float = 1000.0
+    penalty_squat_distance_mm: float = 1000.0  # §4.3 same rule as §4.1.4
     penalty_min_speed_mm_s: float = 0.0    # §4.3 (ours): ignore slower "moving" balls (false kicks)
     penalty_scan_pitch_rad: float = -0.44  # §4.3: scan with a higher pitch to see the penalty spot
 
     # ------------------------------------------------------------ head (§4.1.1)
-    head_height_mm: float = 480.0          # (ours) for the pitch hint when pointing at a team ball
+    head_height_mm: float = 480.0          # §4.1.1 (ours): for the pitch hint when pointing at a team ball
 
     def __post_init__(self) -> None:
         if self.intercept_frame not in ("robot", "field"):

@@ -85,3 +85,28 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     _, side_y = to_robot(cfg.goal_line_x_mm - rx, poi - ry, rtheta)
     action, why = choose_block(cfg, side_y, "POI robot y", math.inf)
     return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}")
+
+
+@dataclass(frozen=True, slots=True)
+class Confirmed:
+    fire: Optional[str]        # the block to perform now, or None
+    action: Optional[str]      # the candidate being confirmed
+    count: int                 # consecutive frames with this candidate (capped at n)
+    text: str                  # reason fragment
+
+
+def confirm_block(ic: Intercept, prev_action: Optional[str], prev_count: int, n: int,
+                  dive_mm: float, squat_mm: float) -> Confirmed:
+    """§4.1.4: the same action `n` frames in a row, then dive only within `dive_mm`, squat
+    only within `squat_mm` (the squat is the faster transition)."""
+    a = ic.action
+    if a is None:
+        return Confirmed(None, None, 0, ic.reason)
+    count = min(prev_count + 1, n) if a == prev_action else 1
+    lim = squat_mm if a == "squat" else dive_mm
+    if count < n:
+        return Confirmed(None, a, count, f"{ic.reason}, {count}/{n} frames: confirming {a}")
+    if ic.distance_mm < lim:
+        return Confirmed(a, a, count, f"{ic.reason}, ball {ic.distance_mm:.0f} mm < {lim:g} mm, {count}/{n} frames: {a}")
+    return Confirmed(None, a, count,
+                     f"{ic.reason}, {count}/{n} frames, but ball {ic.distance_mm:.0f} mm >= {lim:g} mm: wait to {a}")

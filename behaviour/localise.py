@@ -41,14 +41,14 @@ def localise_trigger(cfg: BehaviourConfig, *, is_localised: bool, seen_streak: i
                      frames_unseen: int, sure_stationary: bool, stationary: bool,
                      patrolling: bool, reached_region: bool,
                      since_scan_s: Optional[float]) -> tuple[int, str]:
-    """The four trigger rules of §4.1.3, in the report's order. Returns (rule 1-4, reason)
+    """The four trigger rules of §4.1.3 (checked 4, 1, 2, 3: rule 4 is rule 1 at the region). Returns (rule 1-4, reason)
     or (0, "") when none fires.
 
     1. not localised AND seen the ball for a while AND sure the ball is not moving
     2. not localised AND not seen the ball for a while AND 10 s since the last scan
     3. not localised AND not yet at its patrol region AND the ball is not moving
     4. not localised AND at its patrol region AND seen the ball for a while AND sure it is
-       not moving (the report lists it; it is implied by rule 1, so rule 1 reports first)
+       not moving (a special case of rule 1; checked first so the reason names it)
 
     "Seen for a while": `seen_streak >= seen_while_frames`; "not seen for a while":
     `frames_unseen >= not_seen_while_frames`; "sure not moving": stationary mode for
@@ -58,14 +58,15 @@ def localise_trigger(cfg: BehaviourConfig, *, is_localised: bool, seen_streak: i
         return 0, ""
     seen_long = seen_streak >= cfg.seen_while_frames
     unseen_long = frames_unseen >= cfg.not_seen_while_frames
+    if patrolling and reached_region and seen_long and sure_stationary:
+        return 4, (f"rule 4: not localised, at the patrol region, ball seen {seen_streak} >= "
+                   f"{cfg.seen_while_frames} frames, stationary >= {cfg.stationary_sure_frames} frames")
     if seen_long and sure_stationary:
         return 1, (f"rule 1: not localised, ball seen {seen_streak} >= {cfg.seen_while_frames} frames, "
                    f"stationary >= {cfg.stationary_sure_frames} frames")
     if unseen_long and (since_scan_s is None or since_scan_s >= cfg.rescan_s):
-        last = "never scanned" if since_scan_s is None else f"{since_scan_s:.1f} s >= {cfg.rescan_s:g} s since last scan"
+        last = "never scanned" if since_scan_s is None else f"{since_scan_s:.1f} s >= {cfg.rescan_s:g} s since the last scan"
         return 2, (f"rule 2: not localised, ball unseen {frames_unseen} >= {cfg.not_seen_while_frames} frames, {last}")
     if patrolling and not reached_region and stationary:
         return 3, "rule 3: not localised, patrol region not reached, ball stationary"
-    if patrolling and reached_region and seen_long and sure_stationary:
-        return 4, "rule 4: not localised, at patrol region, ball seen a while and surely stationary"
     return 0, ""

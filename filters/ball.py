@@ -89,11 +89,17 @@ def hx_position(s: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- noise models
 
 
-def polar_cov(d: float, h: float, sigma_d: float, sigma_h: float) -> np.ndarray:
-    """Cartesian covariance of a polar point (d, h) with sigmas (sigma_d, sigma_h): J diag J^T."""
+def polar_cov3(d: float, h: float, sigma_d: float, sigma_h: float) -> tuple[float, float, float]:
+    """(xx, xy, yy) of the Cartesian covariance of a polar point (d, h) with sigmas
+    (sigma_d, sigma_h): J diag(sigma_d^2, sigma_h^2) J^T with J = d(x, y)/d(d, h)."""
     c, s = math.cos(h), math.sin(h)
     a, b = sigma_d * sigma_d, (d * sigma_h) ** 2
-    return np.array([[a * c * c + b * s * s, (a - b) * c * s], [(a - b) * c * s, a * s * s + b * c * c]])
+    return a * c * c + b * s * s, (a - b) * c * s, a * s * s + b * c * c
+
+
+def polar_cov(d: float, h: float, sigma_d: float, sigma_h: float) -> np.ndarray:
+    xx, xy, yy = polar_cov3(d, h, sigma_d, sigma_h)
+    return np.array([[xx, xy], [xy, yy]])
 
 
 def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig):
@@ -111,37 +117,45 @@ def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig):
     return np.array([d * math.cos(h), d * math.sin(h)]), R
 
 
-def head_inflation(p: np.ndarray, dyaw: float, dpitch: float, cfg: FilterConfig) -> np.ndarray:
-    """§3.2.4: head motion since the last frame, as a polar position covariance at ``p``."""
-    d = math.hypot(float(p[0]), float(p[1]))
+def head_inflation(px: float, py: float, dyaw: float, dpitch: float,
+                   cfg: FilterConfig) -> tuple[float, float, float]:
+    """§3.2.4: head motion since the last frame, as a polar position covariance at (px, py)."""
+    d = math.hypot(px, py)
     if d <= 0.0:
-        return np.zeros((2, 2))
-    return polar_cov(d, math.atan2(float(p[1]), float(p[0])),
-                     cfg.head_pitch_gain * abs(dpitch) * d, cfg.head_yaw_gain * abs(dyaw))
+        return 0.0, 0.0, 0.0
+    return polar_cov3(d, math.atan2(py, px), cfg.head_pitch_gain * abs(dpitch) * d,
+                      cfg.head_yaw_gain * abs(dyaw))
 
 
 def odometry_transform(x: np.ndarray, P: np.ndarray, fwd: float, left: float, turn: float,
-                       cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray]:
-    """§3.2.3: translate by (-forward, -left), rotate into the new frame, add odometry noise."""
+                       cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """§3.2.3: translate by (-forward, -left), rotate by -turn into the new robot frame.
+
+    Returns (x, P) transformed exactly and the odometry noise Q_odo: translation sigma
+    ``odo_trans_frac * |(fwd, left)|`` (isotropic) and turn sigma ``odo_turn_frac * |turn|``
+    through the Jacobian of the rotation, ``d(R(-t) p)/dt = (p_y, -p_x)`` (and for v).
+    """
     c, s = math.cos(turn), math.sin(turn)
-    n = x.shape[0]
-    T = np.zeros((n, n))
-    T[0, 0] = T[1, 1] = c                          # rotation by -turn, on position (and velocity)
-    T[0, 1], T[1, 0] = s, -s
-    if n == 4:
-        T[2:, 2:] = T[:2, :2]
-    xs = x.copy()
-    xs[0] -= fwd
-    xs[1] -= left
-    xn = T @ xs
-    Pn = T @ P @ T.T
-    st = cfg.odo_trans_frac * math.hypot(fwd, left)
+    xl = x.tolist()
+    px, py = xl[0] - fwd, xl[1] - left
+    nx, ny = c * px + s * py, -s * px + c * py
+    st2 = (cfg.odo_trans_frac * math.hypot(fwd, left)) ** 2
     sth = cfg.odo_turn_frac * abs(turn)
-    J = np.array([xn[1], -xn[0]] if n == 2 else [xn[1], -xn[0], xn[3], -xn[2]]) * sth
-    Pn += J[:, None] * J[None, :]
-    Pn[0, 0] += st * st
-    Pn[1, 1] += st * st
-    return xn, 0.5 * (Pn + Pn.T)
+    if len(xl) == 2:
+        T = np.array([[c, s], [-s, c]])
+        xn = np.array([nx, ny])
+        J = np.array([ny, -nx]) * sth
+        Qo = J[:, None] * J + np.array([[st2, 0.0], [0.0, st2]])
+    else:
+        vx, vy = c * xl[2] + s * xl[3], -s * xl[2] + c * xl[3]
+        T = np.array([[c, s, 0.0, 0.0], [-s, c, 0.0, 0.0], [0.0, 0.0, c, s], [0.0, 0.0, -s, c]])
+        xn = np.array([nx, ny, vx, vy])
+        J = np.array([ny, -nx, vy, -vx]) * sth
+        Qo = J[:, None] * J
+        Qo[0, 0] += st2
+        Qo[1, 1] += st2
+    Pn = T @ P @ T.T
+    return xn, 0.5 * (Pn + Pn.T), Qo
 
 
 def linear_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,28 +198,42 @@ def _init_mode(n: int, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> ModeS
     return ModeState(_frozen(x), _frozen(P))
 
 
-def _time_update(m: ModeState, dt: float, odo, head, cfg: FilterConfig) -> tuple[ModeState, int]:
+def _finite(x: np.ndarray, P: np.ndarray) -> bool:
+    return math.isfinite(float(x.sum()) + float(P.sum()))
+
+
+def _time_update(m: ModeState, dt: float, odo, head, extra: float,
+                 cfg: FilterConfig) -> tuple[ModeState, int]:
+    """Odometry (exact), then the process model with Q = process + odometry + head noise
+    (+ ``extra`` mm^2 on the position diagonal while the robot is unstable)."""
     x, P = m.x, m.P
-    if odo is not None:
-        x, P = odometry_transform(x, P, *odo, cfg)
     n = x.shape[0]
     if n == 4:
         q = cfg.q_acc_mm2_s3
-        Q = np.zeros((4, 4))
-        Q[0, 0] = Q[1, 1] = q * dt ** 3 / 3.0
-        Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * dt * dt / 2.0
-        Q[2, 2] = Q[3, 3] = q * dt
+        a, b, c = q * dt ** 3 / 3.0, q * dt * dt / 2.0, q * dt
+        Q = np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
     else:
-        Q = np.eye(2) * (cfg.q_stat_mm2_s * dt)
+        a = cfg.q_stat_mm2_s * dt
+        Q = np.array([[a, 0.0], [0.0, a]])
+    if extra:
+        Q[0, 0] += extra
+        Q[1, 1] += extra
+    if odo is not None:
+        x, P, Qo = odometry_transform(x, P, *odo, cfg)
+        Q += Qo
     if head is not None:
-        Q[:2, :2] += head_inflation(x, head[0], head[1], cfg)
+        xx, xy, yy = head_inflation(float(x[0]), float(x[1]), head[0], head[1], cfg)
+        Q[0, 0] += xx
+        Q[0, 1] += xy
+        Q[1, 0] += xy
+        Q[1, 1] += yy
     if n == 4:                                  # nonlinear (deceleration stops the ball): UKF
         wm, wc, c = ukf.merwe_weights(4, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         x, P, rep = ukf.predict(x, P, Q, fx_moving, dt, wm, wc, c,
                                 friction_per_s=cfg.friction_per_s, decel_mm_s2=cfg.decel_mm_s2)
     else:                                       # identity: the unscented transform is exact
         P, rep = P + Q, 0
-    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+    if not _finite(x, P):
         return m, rep + 1                       # keep the last sound state
     return ModeState(_frozen(x), _frozen(P), m.outliers), rep
 
@@ -225,7 +253,7 @@ def _measure(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> t
     rep = 0
     if not _is_pd(Pn):
         Pn, rep = ukf.repair_psd(Pn), 1
-    if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
+    if not _finite(xn, Pn):
         return m, rep + 1
     return ModeState(_frozen(xn), _frozen(Pn), 0), rep
 
@@ -267,8 +295,11 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
         if any(delta) and all(math.isfinite(v) for v in delta):
             dodo = delta
 
-    obs = observation(tick.vision, head_speed, cfg) if tick.vision.seen else None
-    rejected = prev.rejected + (1 if tick.vision.seen and obs is None else 0)
+    # fallen, getting up or diving: the camera looks anywhere and odometry slips (docs/filters.md)
+    unstable = tick.motion is not None and tick.motion.stance in cfg.unstable_stances.split(",")
+    extra = cfg.unstable_var_mm2_s * dt if unstable else 0.0
+    obs = observation(tick.vision, head_speed, cfg) if tick.vision.seen and not unstable else None
+    rejected = prev.rejected + (1 if tick.vision.seen and not unstable and obs is None else 0)
     mov, sta, repairs = prev.moving, prev.stationary, prev.repairs
     mode, since = prev.mode, prev.mode_since_ns
 
@@ -278,8 +309,8 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
             mode, since = "stationary", now
     else:
         if dt > 0.0 or dodo is not None or dhead is not None:
-            mov, r1 = _time_update(mov, dt, dodo, dhead, cfg)
-            sta, r2 = _time_update(sta, dt, dodo, dhead, cfg)
+            mov, r1 = _time_update(mov, dt, dodo, dhead, extra, cfg)
+            sta, r2 = _time_update(sta, dt, dodo, dhead, extra, cfg)
             repairs += r1 + r2
         if obs is not None:
             mov, r1 = _measure(mov, *obs, cfg)

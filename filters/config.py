@@ -35,15 +35,16 @@ class FilterConfig:
     # §3.1 / §3.2.1 time update: x += v dt, velocity decays
     friction_per_s: float = 1.0              # §3.1 velocity factor per second (seed: 0.9 per 30 Hz frame)
     decel_mm_s2: float = 400.0               # §3.1 linear rolling deceleration (physical model)
-    q_acc_mm2_s3: float = 250000.0           # §3.1 white-noise acceleration density, moving mode
+    q_acc_mm2_s3: float = 62500.0            # §3.1 white-noise acceleration density, moving mode (calibrated)
     q_stat_mm2_s: float = 400.0              # §3.2.2 position random walk, stationary mode
     init_vel_var_mm2_s2: float = 1000000.0   # §3.2.2 velocity variance when the moving mode starts
     max_dt_s: float = 5.0                    # §3.1 longest single time update (longer gaps are capped)
 
     # §3.2.2 dual mode: w = v^T Sigma_v^-1 v
-    mode_threshold: float = 8.0              # §3.2.2 moving when w exceeds this (report: 3.5e-3)
+    mode_threshold: float = 4.0              # §3.2.2 moving when w exceeds this (report: 3.5e-3;
+                                             #   4.0 calibrated, docs/filters.md "Calibration")
     mode_exit_ratio: float = 0.5             # §3.2.2 hysteresis: back to stationary when w < ratio x threshold
-    mode_min_dwell_s: float = 0.2            # §3.2.2 minimum time in a mode before switching
+    mode_min_dwell_s: float = 0.1            # §3.2.2 minimum time in a mode before switching
 
     # lost and found (§3.2.2): gate on the innovation's squared Mahalanobis distance
     gate_chi2: float = 30.0                  # §3.2.2 2-dof chi-square gate (p ~ 3e-7 for a good fit)
@@ -58,6 +59,11 @@ class FilterConfig:
     head_compensation: bool = True           # §3.2.4 inflate by head motion (and blur in R)
     head_yaw_gain: float = 0.5               # §3.2.4 heading sigma added per rad of head-yaw change
     head_pitch_gain: float = 0.5             # §3.2.4 relative distance sigma per rad of pitch change
+
+    # §3.2.3 / §3.2.4 context (ours): while fallen, getting up or diving (tick.motion.stance) the
+    # camera looks anywhere and odometry slips: detections are not used, position variance grows
+    unstable_stances: str = "fallen,getup,dive_left,dive_right"   # comma-separated stances
+    unstable_var_mm2_s: float = 250000.0     # position variance added per second while unstable
 
     # §3.2.5 team ball
     team_max_age_s: float = 2.0              # §3.2.5 packets older than this are ignored

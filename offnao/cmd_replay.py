@@ -17,7 +17,8 @@ from .summary import ReplaySummary, progress
 
 def make_replayer(args) -> Replayer:
     cfg = load_config(args.preset, args.config, args.overrides)
-    robots = set(args.robot) if getattr(args, "robot", None) else None
+    robots = getattr(args, "robot", None)
+    robots = set(robots) if isinstance(robots, list) else None  # `step --robot N` replays all
     return Replayer(args.log, cfg, robots=robots, team=getattr(args, "team", "logged"))
 
 

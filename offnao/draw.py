@@ -99,9 +99,29 @@ def polar_to_robot(distance: np.ndarray, heading: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- shapes
 
 
+_CIRCLES: dict[int, np.ndarray] = {}
+
+
 def _unit_circle(n: int) -> np.ndarray:
-    t = np.linspace(0.0, 2.0 * np.pi, n + 1)
-    return np.stack([np.cos(t), np.sin(t)], -1)  # (n+1, 2), closed
+    c = _CIRCLES.get(n)
+    if c is None:
+        t = np.linspace(0.0, 2.0 * np.pi, n + 1)
+        c = _CIRCLES[n] = np.stack([np.cos(t), np.sin(t)], -1)  # (n+1, 2), closed
+    return c
+
+
+def ellipse_axes(cov: np.ndarray, n_sigma: float = N_SIGMA) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Semi-axes and orientation of covariance ellipses: cov (N, 2, 2) -> (major, minor,
+    angle_rad of the major axis from +x), closed form for symmetric 2x2 (non-finite
+    entries count as 0, negative eigenvalues as 0)."""
+    cov = np.asarray(cov, dtype=np.float64).reshape(-1, 2, 2)
+    cov = np.where(np.isfinite(cov), cov, 0.0)
+    a, c = cov[:, 0, 0], cov[:, 1, 1]
+    b = 0.5 * (cov[:, 0, 1] + cov[:, 1, 0])
+    mid, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+    major = n_sigma * np.sqrt(np.clip(mid + rad, 0.0, None))
+    minor = n_sigma * np.sqrt(np.clip(mid - rad, 0.0, None))
+    return major, minor, 0.5 * np.arctan2(2.0 * b, a - c)
 
 
 def cov_ellipses(mean: np.ndarray, cov: np.ndarray, n_sigma: float = N_SIGMA,
@@ -111,12 +131,11 @@ def cov_ellipses(mean: np.ndarray, cov: np.ndarray, n_sigma: float = N_SIGMA,
     Rotated ellipses (Rerun's Ellipses2D has no rotation, so they are drawn as line strips).
     A non-finite or non-positive covariance gives a degenerate polygon at the mean."""
     mean = np.asarray(mean, dtype=np.float64).reshape(-1, 2)
-    cov = np.asarray(cov, dtype=np.float64).reshape(-1, 2, 2)
-    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    sym = np.where(np.isfinite(sym), sym, 0.0)
-    vals, vecs = np.linalg.eigh(sym)                        # ascending, columns are vectors
-    axes = vecs * (n_sigma * np.sqrt(np.clip(vals, 0.0, None)))[:, None, :]
-    return mean[:, None, :] + _unit_circle(n) @ np.swapaxes(axes, -1, -2)
+    major, minor, ang = ellipse_axes(cov, n_sigma)
+    u = _unit_circle(n)
+    ca, sa = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    ex, ey = major[:, None] * u[None, :, 0], minor[:, None] * u[None, :, 1]
+    return np.stack([mean[:, 0, None] + ca * ex - sa * ey, mean[:, 1, None] + sa * ex + ca * ey], -1)
 
 
 def circles(centre: np.ndarray, radius: np.ndarray, n: int = ELLIPSE_POINTS) -> np.ndarray:

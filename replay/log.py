@@ -178,6 +178,32 @@ def _check_magic(stream: IO[bytes], path: str) -> None:
         raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
 
 
+class _Bounded:
+    """A read-only file whose ``read(n)`` never asks for more than what is left.
+
+    mcap reads ``length`` bytes as a record says; a corrupt length (up to 2**64) would
+    otherwise allocate that much (MemoryError) or overflow. A short read then ends the
+    stream as a truncation would, and the caller tells the two apart.
+    """
+
+    def __init__(self, f: IO[bytes]) -> None:
+        self._f = f
+        self.size = os.fstat(f.fileno()).st_size
+
+    def fileno(self) -> int:
+        return self._f.fileno()
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        return self._f.seek(offset, whence)
+
+    def read(self, n: int = -1) -> bytes:
+        left = max(0, self.size - self._f.tell())
+        return self._f.read(left if n is None or n < 0 or n > left else n)
+
+
 class LogReader:
     """Typed, log-time-ordered messages of one log, streamed.
 
@@ -207,7 +233,8 @@ class LogReader:
     def _records(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        with open(self.path, "rb") as f:
+        with open(self.path, "rb") as raw:
+            f = _Bounded(raw)
             start, jumped = self._seek_start(f, schemas, channels)
             reader = StreamReader(f, skip_magic=jumped, emit_chunks=False)
             latest = -1
@@ -240,7 +267,7 @@ class LogReader:
                     self.stats.truncation = _describe(e)
                     return
                 raise LogError(f"{self.path}: corrupt MCAP record ({_describe(e)})") from None
-            except (UnicodeDecodeError, ValueError, KeyError, IndexError) as e:
+            except (UnicodeDecodeError, ValueError, KeyError, IndexError, OverflowError) as e:
                 # mcap leaks these on cut strings and lengths; a cut file ends mid-record
                 if self._ends_mid_record(f):
                     self.stats.truncated = True
@@ -381,7 +408,10 @@ def _is_truncation(e: BaseException) -> bool:
 
 def _is_decompression_error(e: BaseException) -> bool:
     mod = type(e).__module__ or ""
-    return "zstd" in mod or "lz4" in mod or "zstandard" in mod or "ZstdError" in type(e).__name__
+    if "zstd" in mod or "lz4" in mod or "zstandard" in mod or "ZstdError" in type(e).__name__:
+        return True
+    # lz4.frame raises a plain RuntimeError("LZ4F_decompress failed ...")
+    return isinstance(e, RuntimeError) and "LZ4F_" in str(e)
 
 
 def summary_counts(path: PathLike) -> Optional[dict[str, int]]:

@@ -114,6 +114,7 @@ class TruthRobot(Record, frozen=True):
     y_mm: float
     theta_rad: float
     stance: Optional[Stance] = None
+    team: Optional[int] = None  # 0 ours, 1 the opponents
 
 
 # ---------------------------------------------------------------- outputs

@@ -13,7 +13,8 @@ in the robot frame (x forward, y left), from §4.2 and §5.2 of the report:
 - getup: a wide box; kick: the stand block.
 
 Transitions are piecewise-linear between keyframes over a duration; during one the robot
-accepts no new motion request. The centre squat returns to the sit either ``naive`` (feet
+accepts no new motion request, except that a block (dive, squat) cuts a posture change
+(stand/sit/tall) short, starting from the current intermediate footprint. The centre squat returns to the sit either ``naive`` (feet
 slide together) or ``foot_forward`` (§4.2.1: one foot first moves forward and inwards,
 sweeping the ball out of the pocket, then both feet close).
 """
@@ -75,10 +76,13 @@ def squat_return_keys(variant: str, forward_foot: str = "left") -> list[tuple[fl
         return [(0.0, SQUAT), (1.0, SIT)]
     # foot-forward (§4.2.1): first shift one foot forward (and in) to move the ball out of the
     # middle of the legs, then return both feet to the centre
+    # (2D model: the forward-moving leg's shin is the base box sweeping forward over the
+    # pocket, pushing a ball resting against it out of the middle of the legs)
+    shin = (70.0, 110.0, -150.0, 150.0)
     if forward_foot == "left":
-        mid = Geom(SIT.box, (115.0, 55.0), SQUAT.rfoot)
+        mid = Geom(shin, (115.0, 60.0), SQUAT.rfoot)
     else:
-        mid = Geom(SIT.box, SQUAT.lfoot, (115.0, -55.0))
+        mid = Geom(shin, SQUAT.lfoot, (115.0, -60.0))
     return [(0.0, SQUAT), (0.4, mid), (1.0, SIT)]
 
 
@@ -153,8 +157,13 @@ class Motion:
     def request(self, action: str, t: float) -> None:
         """Apply a GoalieDecision action (or a scripted agent's) at time t."""
         c = self.cfg
-        if action == "none" or self.busy(t):
+        if action == "none":
             return
+        if self.busy(t):
+            # a block (dive, squat) may cut a posture change short; nothing else interrupts
+            interruptible = self.dive_side == 0 and self.stance in ("stand", "sit", "tall", "walk")
+            if not (interruptible and action in ("dive_left", "dive_right", "squat")):
+                return
         s = self.settled
         lying = self.dive_side != 0 or s == "fallen"
         if lying:
@@ -247,6 +256,8 @@ class RobotBody:
     def drive(self, t_end: float, x1: float, y1: float, th1: float, dt: float) -> None:
         """Set velocities so every part reaches its end-of-frame pose over dt; reshape the base."""
         g = self.motion.geom(t_end)
+        if self.motion.keys is None:
+            self.reshape(t_end)
         dth = math.remainder(th1 - self.theta, 2 * math.pi)
         for body, off in ((self.base, (0.0, 0.0)), (self.lfoot, g.lfoot), (self.rfoot, g.rfoot)):
             px, py = self._part_pose(off, x1, y1, th1)

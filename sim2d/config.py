@@ -7,6 +7,7 @@ named; the rest are modelling choices documented in docs/sim2d.md.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from dataclasses import field as _field
 from typing import Any
 
 FPS = 30  # camera frame rate; one robot tick per camera frame
@@ -116,12 +117,12 @@ class CommsConfig:
 @dataclass(frozen=True)
 class SimConfig:
     field: str = "spl2011"
-    ball: BallConfig = field(default_factory=BallConfig)
-    body: BodyConfig = field(default_factory=BodyConfig)
-    vision: VisionConfig = field(default_factory=VisionConfig)
-    odometry: OdometryConfig = field(default_factory=OdometryConfig)
-    localisation: LocalisationConfig = field(default_factory=LocalisationConfig)
-    comms: CommsConfig = field(default_factory=CommsConfig)
+    ball: BallConfig = _field(default_factory=BallConfig)
+    body: BodyConfig = _field(default_factory=BodyConfig)
+    vision: VisionConfig = _field(default_factory=VisionConfig)
+    odometry: OdometryConfig = _field(default_factory=OdometryConfig)
+    localisation: LocalisationConfig = _field(default_factory=LocalisationConfig)
+    comms: CommsConfig = _field(default_factory=CommsConfig)
 
 
 def with_overrides(cfg: SimConfig, **kw: Any) -> SimConfig:

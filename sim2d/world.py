@@ -43,7 +43,8 @@ class World:
     # ------------------------------------------------------------------ building
     def _build_static(self) -> None:
         f, b = self.field, self.cfg.body
-        hl, hw, m = f.length_mm / 2, f.width_mm / 2, f.border_mm
+        hl, hw = f.length_mm / 2, f.width_mm / 2
+        m = max(f.border_mm, f.goal_depth_mm + 100.0)  # the walls enclose the goals
         sb = self.space.static_body
         shapes: list[pymunk.Shape] = []
         corners = [(-hl - m, -hw - m), (hl + m, -hw - m), (hl + m, hw + m), (-hl - m, hw + m)]

@@ -69,8 +69,10 @@ def _rot_v(th, vx, vy):
 
 
 def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_000_000,
-                 goalie_state_every: int = 20) -> list:
-    """2 * ticks_per_robot TickResults in log-time order (robots interleaved)."""
+                 goalie_state_every: int = 20, roles: Optional[dict] = None) -> list:
+    """len(robots) * ticks_per_robot TickResults in log-time order (robots interleaved).
+    `roles` maps robot -> role (None: no RobotInfo); default 1 = goalie, others striker."""
+    roles = {rid: ROLES.get(rid, "striker") for rid in robots} if roles is None else roles
     out = []
     n = ticks_per_robot
     for k in range(n):
@@ -82,7 +84,7 @@ def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_00
             u = min(1.0, t / 3.5)
             bx, by = 1500.0 - 4500.0 * u, 800.0 - 1000.0 * u
             bvx, bvy = (-1285.0, -285.0) if u < 1.0 else (0.0, 0.0)
-            pose = POSES[rid]
+            pose = POSES.get(rid, (-1000.0 * rid, -800.0, 0.5))
             wobble = 20.0 * math.sin(0.3 * k + rid)
             pose = (pose[0] + wobble, pose[1] - wobble, pose[2] + 0.01 * math.sin(0.1 * k))
             rx, ry = _to_robot(pose, bx, by)
@@ -111,7 +113,7 @@ def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_00
                               contributors=list(robots), valid=k > 2)
             packet = r.TeamPacket(sender=rid, ball_x_mm=fx, ball_y_mm=fy, ball_var_mm2=5000.0, sent_ns=t_ns)
             decision = None
-            if ROLES[rid] == "goalie":
+            if roles.get(rid) == "goalie":
                 states = ("wait", "track", "defend", "dive")
                 state = states[min(k // goalie_state_every, len(states) - 1)]
                 action = {"wait": "stand", "track": "walk", "defend": "squat", "dive": "dive_right"}[state]
@@ -125,11 +127,11 @@ def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_00
             tick = Tick(robot=rid, frame=frame, time_ns=t_ns, vision=vision,
                         odometry=r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0),
                         pose=rpose, motion=r.MotionState(stance=stance),
-                        info=r.RobotInfo(player=rid, team=1, role=ROLES[rid]),
+                        info=r.RobotInfo(player=rid, team=1, role=roles[rid]) if roles.get(rid) else None,
                         game=r.GameState(state="playing"))
             truth = r.TruthBall(x_mm=bx, y_mm=by, vx_mm_s=bvx, vy_mm_s=bvy)
-            truth_robots = {i: r.TruthRobot(x_mm=POSES[i][0], y_mm=POSES[i][1], theta_rad=POSES[i][2],
-                                            stance="stand") for i in robots}
+            truth_robots = {i: r.TruthRobot(x_mm=POSES.get(i, pose)[0], y_mm=POSES.get(i, pose)[1],
+                                            theta_rad=POSES.get(i, pose)[2], stance="stand") for i in robots}
             out.append(TickResult(tick=tick, outputs=Outputs(ball, team, packet, decision),
                                   logged_ball=ball, logged_team_ball=team, logged_decision=decision,
                                   truth_ball=truth, truth_robots=truth_robots))

@@ -1,0 +1,62 @@
+"""§4.3 the penalty goalie: stay at the placed spot, bottom camera only, block by the §4.1.4
+rule, and after the block never move again (the decision keeps the block action)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+from replay.records import GoalieDecision, HeadCommand
+from replay.tick import Tick
+
+from .common import NOT_READY, GoalieMemory, View, apply_dwell, decision, track_head
+from .config import BehaviourConfig
+from .intercept import confirm_block, intercept_field, intercept_robot
+
+
+def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
+                 upd: dict[str, Any]) -> tuple[GoalieMemory, GoalieDecision]:
+    now = v.now
+    upd["camera"] = "bottom"
+
+    def out(action: str, reason: str, head: HeadCommand, **kw: Any) -> tuple[GoalieMemory, GoalieDecision]:
+        action, extra, posture, since = apply_dwell(cfg, m, action, now)
+        mem = replace(m, state="penalty", posture=posture, posture_since_ns=since, **upd)
+        return mem, decision(tick, "penalty", action, reason + extra, head, **kw)
+
+    head = (track_head(cfg, v, "bottom") if v.source == "own"
+            else HeadCommand(mode="scan", camera="bottom", pitch_rad=float(cfg.penalty_scan_pitch_rad)))
+
+    if m.penalty_block is not None:
+        held = (now - (now if m.penalty_block_ns is None else m.penalty_block_ns)) * 1e-9
+        upd.update(confirm_action=None, confirm_count=0)
+        # The block action itself, every tick: the simulator keeps the robot down (no get-up).
+        return out(m.penalty_block, f"penalty: blocked with {m.penalty_block} {held:.1f} s ago; "
+                   "hold it, never move after the block (§4.3)", head)
+    g = tick.game
+    if g is not None and g.state != "playing":
+        upd.update(confirm_action=None, confirm_count=0)
+        return out("stand", f"penalty shoot-out, game {g.state}: wait at the placed spot", head)
+    if v.stance in NOT_READY:
+        return out("none", f"penalty: stance {v.stance}: not ready, keep", head)
+    if v.source != "own":
+        upd.update(confirm_action=None, confirm_count=0)
+        return out("sit", f"penalty: ball not seen ({v.frames_unseen} frames): bottom-camera scan, "
+                   f"pitch {cfg.penalty_scan_pitch_rad:g} rad; stay at the placed spot", head)
+    if not (v.moving or not cfg.intercept_requires_moving):
+        upd.update(confirm_action=None, confirm_count=0)
+        return out("sit", f"penalty: ball stationary at {v.dist:.0f} mm: stay at the placed spot, sit and "
+                   "watch (bottom camera)", head)
+    min_speed = max(cfg.min_approach_speed_mm_s, cfg.penalty_min_speed_mm_s)
+    if cfg.intercept_frame == "field":
+        ic = intercept_field(cfg, v.px, v.py, v.pth, v.rx, v.ry, v.vx, v.vy, min_speed)
+    else:
+        ic = intercept_robot(cfg, v.rx, v.ry, v.vx, v.vy, min_speed)
+    c = confirm_block(ic, m.confirm_action, m.confirm_count, cfg.penalty_confirm_frames,
+                      cfg.penalty_dive_distance_mm, cfg.penalty_squat_distance_mm)
+    upd.update(confirm_action=c.action, confirm_count=c.count)
+    if c.fire is not None:
+        upd.update(penalty_block=c.fire, penalty_block_ns=now)
+        return out(c.fire, f"penalty: {c.text}", head, poi=ic.poi_y_mm, confirm=c.count)
+    return out("sit", f"penalty: stay at the placed spot, sit; {c.text}", head,
+               poi=ic.poi_y_mm, confirm=c.count)

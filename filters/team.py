@@ -1,0 +1,103 @@
+"""The team ball (report §3.2.5): inverse-variance fusion of every robot's field-frame ball.
+
+Each contributor i gives a field-frame position x_i and a scalar variance sigma_i^2:
+
+    mean = sum(x_i / sigma_i^2) / sum(1 / sigma_i^2),    var = 1 / sum(1 / sigma_i^2)
+
+* The own robot's sigma^2 is the mean eigenvalue (trace / 2) of its ball covariance (robot
+  frame; the trace is rotation invariant), plus the pose's position variance (trace / 2 of
+  the pose covariance's x-y block), plus the pose heading variance times the ball distance
+  squared (a heading error swings the ball sideways).
+* A teammate's packet is kept until it is older than ``team_max_age_s``; its variance grows
+  by ``team_age_var_mm2_s`` per second of age.
+* Every sigma_i^2 is clipped to [team_min_var_mm2, team_invalid_var_mm2) and contributors
+  with a non-finite position or variance are dropped (as are non-positive variances: a negative
+  variance is a corrupt packet, not a certain one), so var > 0 by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from replay import records as r
+from replay.tick import Tick
+
+from .config import FilterConfig
+
+
+@dataclass(frozen=True)
+class TeamState:
+    packets: tuple[r.TeamPacket, ...] = ()      # newest packet per sender, sorted by sender
+
+
+def own_variance(tick: Tick, own: r.BallEstimate) -> float:
+    """Field-frame scalar variance of the own ball (mm^2), pose uncertainty included."""
+    c = own.cov
+    var = 0.5 * (c[0][0] + c[1][1])
+    pose = tick.pose
+    if pose is not None:
+        pc = pose.cov
+        var += 0.5 * (pc[0][0] + pc[1][1]) + pc[2][2] * (own.x_mm ** 2 + own.y_mm ** 2)
+    return var
+
+
+_MAX_ABS_MM = 1.0e9      # positions beyond a million metres are garbage, not a ball
+
+
+def _usable(x: float, y: float, var: float, cfg: FilterConfig) -> bool:
+    """Finite, plausible position and a positive variance below the 'no ball' value."""
+    return (abs(x) < _MAX_ABS_MM and abs(y) < _MAX_ABS_MM
+            and 0.0 < var < cfg.team_invalid_var_mm2)
+
+
+def team_packet(tick: Tick, own: r.BallEstimate, cfg: FilterConfig) -> r.TeamPacket:
+    """What this robot broadcasts: its field-frame ball and variance, sent now."""
+    var = own_variance(tick, own) if own.valid else cfg.team_invalid_var_mm2
+    x, y = float(own.field_x_mm), float(own.field_y_mm)
+    if not _usable(x, y, var, cfg):
+        x, y, var = 0.0, 0.0, cfg.team_invalid_var_mm2
+    return r.TeamPacket(sender=tick.robot, ball_x_mm=x, ball_y_mm=y,
+                        ball_var_mm2=float(max(var, cfg.team_min_var_mm2)), sent_ns=tick.time_ns)
+
+
+def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
+              cfg: FilterConfig) -> tuple[TeamState, r.TeamBall]:
+    now = tick.time_ns
+    latest = {p.sender: p for p in (state.packets if state is not None else ())}
+    for p in tick.team_rx:
+        if p.sender == tick.robot:
+            continue
+        old = latest.get(p.sender)
+        if old is None or p.sent_ns >= old.sent_ns:
+            latest[p.sender] = p
+    kept = []
+    for sender in sorted(latest):
+        p = latest[sender]
+        if (now - p.sent_ns) * 1e-9 <= cfg.team_max_age_s:
+            kept.append(p)
+
+    terms: list[tuple[int, float, float, float]] = []
+    if own.valid:
+        terms.append((tick.robot, float(own.field_x_mm), float(own.field_y_mm), own_variance(tick, own)))
+    for p in kept:
+        age = max((now - p.sent_ns) * 1e-9, 0.0)
+        terms.append((p.sender, float(p.ball_x_mm), float(p.ball_y_mm),
+                      float(p.ball_var_mm2) + cfg.team_age_var_mm2_s * age))
+
+    sw = swx = swy = 0.0
+    contributors: list[int] = []
+    for who, x, y, var in terms:
+        if not _usable(x, y, var, cfg):
+            continue
+        inv = 1.0 / max(var, cfg.team_min_var_mm2)
+        sw += inv
+        swx += inv * x
+        swy += inv * y
+        contributors.append(who)
+    new_state = TeamState(tuple(kept))
+    if not contributors:
+        return new_state, r.TeamBall(frame=tick.frame, x_mm=0.0, y_mm=0.0,
+                                     var_mm2=float(cfg.team_invalid_var_mm2), contributors=[], valid=False)
+    return new_state, r.TeamBall(frame=tick.frame, x_mm=swx / sw, y_mm=swy / sw, var_mm2=1.0 / sw,
+                                 contributors=sorted(contributors), valid=True)

@@ -1,0 +1,376 @@
+"""The Rerun sink: TickResults -> a recording (.rrd file, native viewer or web viewer).
+
+Bulk data goes through ``send_columns`` (one call per entity per flush); only the static
+field geometry and styling use ``log``. Timelines: ``frame`` (the robot's camera frame,
+a sequence) and ``time`` (the tick's log time, a duration in seconds). Entity paths are
+listed in docs/rendering.md; geometry comes from offnao/draw.py, shared with the video.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.parse
+from dataclasses import dataclass, field as dc_field
+from pathlib import Path
+from typing import Any, Iterable, Optional
+
+import numpy as np
+import rerun as rr
+
+from replay.field import SPL2011, FieldGeometry
+
+from . import draw
+from .blueprint import default_blueprint
+from .render_columns import RobotArrays, RobotColumns
+from .render_robot import HAS_STATE_TIMELINE, send_robot, send_state_styles
+
+FLUSH_EVERY = 4096  # ticks collected before the columns are sent (bounds memory)
+
+
+@dataclass
+class RrdSummary:
+    path: Optional[str]
+    ticks: int
+    robots: tuple[int, ...]
+    rows: dict[str, int] = dc_field(default_factory=dict)   # temporal rows per entity
+    static: tuple[str, ...] = ()                            # entities logged statically
+    seconds: float = 0.0
+    bytes: int = 0
+
+    @property
+    def entities(self) -> tuple[str, ...]:
+        return tuple(sorted(set(self.rows) | set(self.static)))
+
+
+def _u32(c, a: int = 255) -> int:
+    return draw.rgba32(c, a)
+
+
+class RerunSink:
+    """Collects TickResults per robot and sends them to a RecordingStream in columns."""
+
+    def __init__(self, rec: rr.RecordingStream, field: FieldGeometry = SPL2011, *,
+                 robots: Optional[Iterable[int]] = None, threshold: Optional[float] = None,
+                 config: Any = None, flush_every: int = FLUSH_EVERY):
+        self.rec = rec
+        self.field = field
+        self.only = set(robots) if robots is not None else None
+        self.threshold = draw.w_threshold(config, threshold)
+        self.flush_every = flush_every
+        self.cols: dict[int, RobotColumns] = {}
+        self.summary = RrdSummary(None, 0, ())
+        self._pending = 0
+        self._last: dict[tuple, Any] = {}          # last logged value per (robot, series)
+        self._values: dict[str, list[str]] = {}    # state values seen per series kind
+        self._styled: set[str] = set()
+        self._truth: dict[str, list] = {"frame": [], "t": [], "ball": [], "rob": [], "n": [], "lab": []}
+        self._truth_t = -1
+        self._log_static_field()
+
+    # ------------------------------------------------------------ plumbing
+
+    def _static(self, path: str, arch) -> None:
+        self.rec.log(path, arch, static=True)
+        if path not in self.summary.static:
+            self.summary.static += (path,)
+
+    def _send(self, path: str, frame: np.ndarray, t_ns: np.ndarray, columns, mask=None) -> None:
+        if mask is not None:
+            frame, t_ns = frame[mask], t_ns[mask]
+        if len(frame) == 0:
+            return
+        idx = [rr.TimeColumn("frame", sequence=frame),
+               rr.TimeColumn("time", duration=np.asarray(t_ns, dtype="timedelta64[ns]"))]
+        self.rec.send_columns(path, indexes=idx, columns=columns)
+        self.summary.rows[path] = self.summary.rows.get(path, 0) + len(frame)
+
+    def _style_series(self, path: str, name: str, colour, points: bool = False) -> None:
+        if path in self._styled:
+            return
+        self._styled.add(path)
+        if points:
+            self._static(path, rr.SeriesPoints(names=name, colors=_u32(colour), marker_sizes=2.0))
+        else:
+            self._static(path, rr.SeriesLines(names=name, colors=_u32(colour), widths=1.5))
+
+    # ------------------------------------------------------------ static geometry
+
+    def _log_static_field(self) -> None:
+        f = self.field
+        lay = draw.field_layers(f)
+        # the field space has y up (field frame); Rerun's 2D views draw y down, so flip once
+        self._static("field", rr.Transform3D(mat3x3=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]))
+        white, lw = _u32(draw.LINE_WHITE), 25.0
+        self._static("field/markings", rr.LineStrips2D(lay.markings, colors=white, radii=lw, draw_order=1))
+        self._static("field/box", rr.LineStrips2D(lay.boxes, colors=white, radii=lw, draw_order=1))
+        self._static("field/centre_circle", rr.LineStrips2D(lay.circle, colors=white, radii=lw, draw_order=1))
+        self._static("field/goals", rr.LineStrips2D(lay.goals, colors=_u32(draw.GOAL_YELLOW), radii=30.0,
+                                                     draw_order=2))
+        self._static("field/goals/posts", rr.Points2D(lay.posts, colors=_u32(draw.GOAL_YELLOW),
+                                                       radii=f.post_radius_mm, draw_order=2))
+        self._static("field/spots", rr.Points2D(lay.spots, colors=white, radii=30.0, draw_order=1))
+
+    # ------------------------------------------------------------ ingest
+
+    def add(self, res: Any) -> None:
+        rid = res.robot
+        if self.only is not None and rid not in self.only:
+            return
+        col = self.cols.get(rid)
+        if col is None:
+            col = self.cols[rid] = RobotColumns(rid)
+        col.add(res)
+        self.summary.ticks += 1
+        if res.truth_ball is not None and res.time_ns > self._truth_t:
+            self._truth_t = res.time_ns
+            tb = res.truth_ball
+            tr = self._truth
+            tr["frame"].append(res.frame)
+            tr["t"].append(res.time_ns)
+            tr["ball"].append((tb.x_mm, tb.y_mm, tb.vx_mm_s, tb.vy_mm_s))
+            robs = sorted((res.truth_robots or {}).items())
+            tr["n"].append(len(robs))
+            for k, v in robs:
+                tr["rob"].append((v.x_mm, v.y_mm, v.theta_rad))
+                tr["lab"].append(f"{k}" + (f" {v.stance}" if v.stance else ""))
+        self._pending += 1
+        if self._pending >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        for rid in sorted(self.cols):
+            col = self.cols[rid]
+            if len(col):
+                self._send_robot(col.arrays())
+                col.clear()
+        self._send_truth()
+        self._pending = 0
+
+    def finish(self) -> RrdSummary:
+        self.flush()
+        self._send_state_styles()
+        self.summary.robots = tuple(sorted(self.cols))
+        return self.summary
+
+    # ------------------------------------------------------------ truth
+
+    def _send_truth(self) -> None:
+        tr = self._truth
+        if not tr["t"]:
+            return
+        fr, t = np.asarray(tr["frame"], np.int64), np.asarray(tr["t"], np.int64)
+        ball = np.asarray(tr["ball"], np.float64).reshape(-1, 4)
+        ok = np.isfinite(ball[:, 0])
+        self._send("field/truth/ball", fr, t, rr.Points2D.columns(
+            positions=ball[ok, :2], colors=np.full(ok.sum(), _u32(draw.TRUTH_BALL), np.uint32),
+            radii=np.full(ok.sum(), self.field.ball_radius_mm, np.float32)).partition(ok.astype(np.int32)))
+        self._send("field/truth/ball/velocity", fr, t, rr.Arrows2D.columns(
+            origins=ball[ok, :2], vectors=ball[ok, 2:4] * draw.VELOCITY_HORIZON_S).partition(ok.astype(np.int32)))
+        n = np.asarray(tr["n"], np.int32)
+        if n.sum():
+            rob = np.asarray(tr["rob"], np.float64).reshape(-1, 3)
+            self._send("field/truth/robots", fr, t, rr.Points2D.columns(
+                positions=rob[:, :2], labels=tr["lab"]).partition(n))
+            self._send("field/truth/robots/heading", fr, t, rr.Arrows2D.columns(
+                origins=rob[:, :2], vectors=draw.heading_arrows(rob, 200.0)).partition(n))
+            if "field/truth/robots" not in self._styled:
+                self._styled.add("field/truth/robots")
+                self._static("field/truth/robots", rr.Points2D.from_fields(
+                    colors=_u32(draw.TRUTH_ROBOT), radii=120.0, show_labels=False))
+                self._static("field/truth/robots/heading", rr.Arrows2D.from_fields(
+                    colors=_u32(draw.TRUTH_ROBOT), radii=15.0))
+        if "field/truth/ball/velocity" not in self._styled:
+            self._styled.add("field/truth/ball/velocity")
+            self._static("field/truth/ball/velocity", rr.Arrows2D.from_fields(
+                colors=_u32(draw.TRUTH_BALL, 160), radii=8.0))
+        for v in tr.values():
+            v.clear()
+
+    # ------------------------------------------------------------ per robot
+
+    def _send_robot(self, a: RobotArrays) -> None:
+        send_robot(self, a)
+
+    def _changes(self, key: tuple, values: list) -> np.ndarray:
+        """Mask of rows where `values` differs from the previous row (across flushes)."""
+        mask = np.zeros(len(values), dtype=bool)
+        last = self._last.get(key, object())
+        for i, v in enumerate(values):
+            if v != last:
+                mask[i] = True
+                last = v
+        self._last[key] = last
+        return mask
+
+    def _note_values(self, kind: str, values: Iterable) -> None:
+        seen = self._values.setdefault(kind, [])
+        for v in values:
+            if v is not None and v not in seen:
+                seen.append(v)
+
+    def _send_state_styles(self) -> None:
+        send_state_styles(self)
+
+
+# ---------------------------------------------------------------- entry points
+
+
+def _make_sink(rec, results, field, robots, threshold, config, flush_every) -> RerunSink:
+    sink = RerunSink(rec, field, robots=robots, threshold=threshold, config=config,
+                     flush_every=flush_every)
+    for res in results:
+        sink.add(res)
+    return sink
+
+
+def _peek(results, robots, n: int = 256):
+    """Robots and roles for the blueprint, from `robots` or the first results (kept)."""
+    import itertools
+    it = iter(results)
+    head = list(itertools.islice(it, n))
+    roles: dict[int, str] = {}
+    for res in head:
+        if res.tick.role:
+            roles.setdefault(res.robot, res.tick.role)
+    found = sorted({res.robot for res in head})
+    return (sorted(robots) if robots is not None else found), roles, itertools.chain(head, it)
+
+
+def _blueprint_for(robot_list, roles, summary, field):
+    robots = sorted(set(robot_list) | set(summary.robots)) if robot_list is not None else summary.robots
+    return default_blueprint(robots, field=field, roles=roles)
+
+
+def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
+              application_id: str = "offnao", recording_name: Optional[str] = None,
+              robots: Optional[Iterable[int]] = None, threshold: Optional[float] = None,
+              config: Any = None, flush_every: int = FLUSH_EVERY) -> RrdSummary:
+    """Render `results` (any iterable, e.g. a replayer generator) into an .rrd file with
+    the default blueprint saved in it. `robots` limits the robots drawn (default: all);
+    `threshold` (or `config`, a PipelineConfig/FilterConfig) sets the w threshold line."""
+    t0 = time.perf_counter()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    robot_list, roles, results = _peek(results, robots)
+    rec = rr.RecordingStream(application_id)
+    rec.save(str(path))
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    sink = _make_sink(rec, results, field, robots, threshold, config, flush_every)
+    summary = sink.finish()
+    for rid, col in sink.cols.items():
+        if col.role:
+            roles.setdefault(rid, col.role)
+    rec.send_blueprint(_blueprint_for(robot_list, roles, summary, field), make_active=True, make_default=True)
+    rec.flush()
+    rec.disconnect()
+    summary.path = str(path)
+    summary.seconds = time.perf_counter() - t0
+    summary.bytes = path.stat().st_size if path.exists() else 0
+    return summary
+
+
+# ---------------------------------------------------------------- live viewers
+
+
+@dataclass
+class StreamHandle:
+    """What `stream` started: the recording, the URL to open (web viewer) and the
+    `rerun` server process, if any. `close()` flushes and stops what was started."""
+
+    recording: rr.RecordingStream
+    summary: RrdSummary
+    url: Optional[str] = None
+    grpc_url: Optional[str] = None
+    process: Optional[subprocess.Popen] = None
+
+    def close(self) -> None:
+        try:
+            self.recording.flush()
+            self.recording.disconnect()
+        finally:
+            if self.process is not None and self.process.poll() is None:
+                self.process.terminate()
+                try:
+                    self.process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    self.process.kill()
+
+
+def _rerun_exe() -> str:
+    here = Path(sys.executable).parent / "rerun"
+    return str(here) if here.exists() else (shutil.which("rerun") or "rerun")
+
+
+def _wait_port(host: str, port: int, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            s.settimeout(0.2)
+            if s.connect_ex((host, port)) == 0:
+                return True
+        time.sleep(0.05)
+    return False
+
+
+def serve_process(bind: str = "127.0.0.1", grpc_port: int = 9876, web_port: int = 9090,
+                  timeout: float = 15.0) -> tuple[subprocess.Popen, str, str]:
+    """Start `rerun --serve-web --bind BIND`: a gRPC proxy and the web viewer, both bound
+    to BIND (the in-process rr.serve_web_viewer of 0.41 always binds 0.0.0.0). Returns the
+    process, the gRPC URL to log to and the browser URL."""
+    proc = subprocess.Popen(
+        [_rerun_exe(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
+         "--web-viewer-port", str(web_port)],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ok = _wait_port(bind, grpc_port, timeout) and _wait_port(bind, web_port, timeout)
+    if not ok:
+        proc.terminate()
+        raise RuntimeError(f"rerun --serve-web did not start on {bind}:{grpc_port}/{web_port}")
+    grpc_url = f"rerun+http://{bind}:{grpc_port}/proxy"
+    url = f"http://{bind}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+    return proc, grpc_url, url
+
+
+def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
+           field: FieldGeometry = SPL2011, application_id: str = "offnao",
+           recording_name: Optional[str] = None, robots: Optional[Iterable[int]] = None,
+           threshold: Optional[float] = None, config: Any = None, bind: str = "127.0.0.1",
+           grpc_port: int = 9876, web_port: int = 9090, connect: Optional[str] = None,
+           flush_every: int = 512) -> StreamHandle:
+    """Send `results` to a live viewer as they come (flushing every `flush_every` ticks).
+
+    spawn: start the native viewer (needs a display) and stream to it.
+    serve: start a web viewer and gRPC proxy bound to `bind` (127.0.0.1 by default); the
+           returned handle's `url` is the page to open. Keep the process alive while
+           viewing; `handle.close()` stops it.
+    connect: stream to an existing viewer/proxy at this rerun+http:// URL instead.
+    """
+    robot_list, roles, results = _peek(results, robots)
+    bp = default_blueprint(robot_list, field=field, roles=roles)
+    rec = rr.RecordingStream(application_id)
+    proc = url = grpc_url = None
+    if serve:
+        proc, grpc_url, url = serve_process(bind, grpc_port, web_port)
+        rec.connect_grpc(grpc_url, default_blueprint=bp)
+        if spawn:  # a native viewer on the same proxy
+            subprocess.Popen([_rerun_exe(), grpc_url], stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    elif spawn:
+        rec.spawn(port=grpc_port, default_blueprint=bp)
+        grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+    elif connect:
+        grpc_url = connect
+        rec.connect_grpc(connect, default_blueprint=bp)
+    else:
+        raise ValueError("stream: pass spawn=True, serve=True or connect=URL (or use write_rrd)")
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    rec.send_blueprint(bp, make_active=True, make_default=True)
+    sink = _make_sink(rec, results, field, robots, threshold, config, flush_every)
+    summary = sink.finish()
+    rec.flush()
+    return StreamHandle(rec, summary, url=url, grpc_url=grpc_url, process=proc)

@@ -1,0 +1,88 @@
+"""``run_scenario``: stage a scenario into an offnao log and return its outcomes."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Union
+
+from .config import SimConfig, with_overrides
+from .engine import Simulation
+from .recorder import Recorder
+from .scenarios import PARAMS, SCENARIOS, expected_frames
+
+
+@dataclass
+class ScenarioResult:
+    name: str
+    seed: int
+    params: dict[str, Any]
+    log: str
+    trials: list[dict]
+    summary: dict[str, Any]
+    frames: int = 0
+    sim_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    messages: int = 0
+    interrupted: bool = False
+    preset: str = "physical"
+    field: str = "spl2011"
+
+    def summary_line(self) -> str:
+        text = SCENARIOS[self.name].line(self.summary) if self.trials else f"{self.name}: no trials"
+        speed = self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else 0.0
+        tail = " (interrupted)" if self.interrupted else ""
+        return (f"{text}; {self.sim_seconds:.0f} s simulated in {self.wall_seconds:.1f} s "
+                f"({speed:.0f}x real time), {self.messages} messages -> {self.log}{tail}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(asdict(self), default=float))
+
+
+def run_scenario(name: str, *, seed: int, out: Union[str, Path], progress: bool = False,
+                 preset: str = "physical", field: str = "spl2011", sim_config: Optional[SimConfig] = None,
+                 pipeline_config=None, pipeline_step=None, **params: Any) -> ScenarioResult:
+    """Run scenario ``name`` (penalty: shots; patrol: trials; squat: variant; teamball:
+    seconds; match: minutes). ``sim_config`` overrides the world/sensor model (its field is
+    replaced by ``field``); ``pipeline_config`` the pipeline config (default
+    ``replay.config.preset(preset)``). Ctrl-C stops the run and still closes the log."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})")
+    allowed = PARAMS[name]
+    bad = set(params) - set(allowed)
+    if bad:
+        raise ValueError(f"scenario {name!r} takes {', '.join(allowed)}, not {', '.join(sorted(bad))}")
+    p = {**allowed, **params}
+    cfg = with_overrides(sim_config or SimConfig(), field=field)
+    if pipeline_config is None and name != "squat":
+        from replay.config import preset as load_preset
+        pipeline_config = load_preset(preset)
+    meta = {"source": "sim2d", "scenario": name, "seed": str(seed), "preset": preset, "field": field,
+            "params": json.dumps(p, sort_keys=True)}
+    rec = Recorder(out, metadata=meta)
+    step = pipeline_step if pipeline_step is not None or name != "squat" else (lambda *a: None)
+    sim = Simulation(cfg, pipeline_config, rec, seed, pipeline_step=step)
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=expected_frames(name, p), unit="frame", desc=f"sim {name}", leave=False)
+    mod = SCENARIOS[name]
+    trials: list[dict] = []
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        trials = mod.stage(sim, progress=bar.update if bar is not None else None, **p)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        rec.close()
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    return ScenarioResult(name=name, seed=seed, params=p, log=str(out), trials=trials,
+                          summary=mod.summarise(trials) if trials else {}, frames=sim.frame,
+                          sim_seconds=sim.frame / 30.0, wall_seconds=wall, messages=rec.messages,
+                          interrupted=interrupted, preset=preset, field=field)

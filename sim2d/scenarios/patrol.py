@@ -1,0 +1,94 @@
+"""Table 5.2's patrol test: balls rolled to random spots in our half; is the goalie in its
+region's target, facing the ball?
+
+The goalie (player 1) starts standing at the centre target (-2600, 0) and is never reset
+between trials (as in a game; its localisation drifts and it must re-localise). Trial i
+(rng = default_rng([seed, i, 2000])): the ball is placed at x ~ U(-300, 300), y ~ U(-1500,
+1500) and rolled (at the speed that stops it there under the 400 mm/s^2 rolling friction)
+to x ~ U(-1900, -400), y ~ U(-1700, 1700): our half, outside the goalie's attack zone
+(§4.1.5: x < -2000 and |y| < 1500, or within 800 mm). The goalie is judged on truth
+``SETTLE_S`` = 12 s after the roll started:
+
+- region: from the ball's heading seen from our goal centre (§4.1.2: left > 38 deg, centre
+  within 33 deg, right < -38 deg; in a 33-38 deg band either neighbour counts);
+- in position: within ``POS_TOL_MM`` = 200 mm of that region's target (§4.1.2's targets);
+- facing: the ball within ``HEADING_TOL_DEG`` = 45 deg of the goalie's heading (§4.1.2's
+  "range of 45 degrees");
+- categories: correct (both), out_of_position (facing but not in position),
+  incorrect_heading (in position but not facing), incorrect_both.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..engine import Simulation
+from .common import add_goalie, roll_to
+
+SETTLE_S = 12.0
+POS_TOL_MM = 200.0
+HEADING_TOL_DEG = 45.0
+TARGETS = {"left": (-2670.0, 520.0), "centre": (-2600.0, 0.0), "right": (-2670.0, -520.0)}
+
+
+def regions_for(bx: float, by: float, goal_x: float = -3000.0) -> list[str]:
+    h = math.degrees(math.atan2(by, bx - goal_x))
+    if h > 38.0:
+        return ["left"]
+    if h < -38.0:
+        return ["right"]
+    if abs(h) <= 33.0:
+        return ["centre"]
+    return ["centre", "left"] if h > 0 else ["centre", "right"]
+
+
+def classify(gx: float, gy: float, gth: float, bx: float, by: float, goal_x: float = -3000.0) -> dict:
+    regs = regions_for(bx, by, goal_x)
+    dists = {r: math.hypot(gx - TARGETS[r][0], gy - TARGETS[r][1]) for r in regs}
+    region = min(dists, key=dists.get)
+    pos_ok = dists[region] <= POS_TOL_MM
+    bearing = math.degrees(math.remainder(math.atan2(by - gy, bx - gx) - gth, 2 * math.pi))
+    facing = abs(bearing) <= HEADING_TOL_DEG
+    cat = ("correct" if facing else "incorrect_heading") if pos_ok else ("out_of_position" if facing else "incorrect_both")
+    return {"region": region, "target_dist_mm": round(dists[region], 1), "ball_bearing_deg": round(bearing, 1),
+            "category": cat}
+
+
+def stage(sim: Simulation, *, trials: int = 12, progress=None) -> list[dict]:
+    goalie = add_goalie(sim, x=-2600.0)
+    sim.set_game("playing", "normal")
+    out = []
+    for i in range(trials):
+        rng = np.random.default_rng([sim.seed, i, 2000])
+        sim.reseed(i)
+        x0, y0 = float(rng.uniform(-300, 300)), float(rng.uniform(-1500, 1500))
+        x1, y1 = float(rng.uniform(-1900, -400)), float(rng.uniform(-1700, 1700))
+        roll_to(sim, x0, y0, x1, y1)
+        sim.run(round(SETTLE_S * 30), progress=progress)
+        b = goalie.body
+        bx, by = sim.world.ball_xy
+        res = classify(b.x, b.y, b.theta, bx, by, -sim.world.field.length_mm / 2)
+        d = goalie.outputs.decision
+        res.update({"trial": i, "ball_x_mm": round(bx, 1), "ball_y_mm": round(by, 1),
+                    "goalie_x_mm": round(b.x, 1), "goalie_y_mm": round(b.y, 1),
+                    "goalie_theta_deg": round(math.degrees(b.theta), 1),
+                    "state": d.state if d is not None else None})
+        out.append(res)
+    return out
+
+
+CATEGORIES = ("correct", "out_of_position", "incorrect_heading", "incorrect_both")
+
+
+def summarise(trials: list[dict]) -> dict:
+    s = {"trials": len(trials)}
+    for c in CATEGORIES:
+        s[c] = sum(t["category"] == c for t in trials)
+    return s
+
+
+def line(s: dict) -> str:
+    return (f"patrol: correct {s['correct']}/{s['trials']}, out of position {s['out_of_position']}, "
+            f"incorrect heading {s['incorrect_heading']}, both {s['incorrect_both']}")

@@ -1,0 +1,100 @@
+"""§4.3 penalty goalie: stays at the placed spot, bottom camera only, same block rule, and
+keeps the block after it (never moves again)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from behaviour import behaviour_preset, goalie_step
+from behaviour import testkit as k
+
+SEED = behaviour_preset("seed")
+PHYS = behaviour_preset("physical")
+GOALIE = k.pose(-2950.0, 0.0, 0.0, sd_mm=600.0)    # placed in the goal; localisation poor
+SPOT = (-1200.0, 0.0)                               # penalty spot, 1800 mm from the goal line
+
+
+def pstep(m, f, ball, cfg=SEED, stance="sit", state="playing"):
+    return goalie_step(m, k.tick(f, at=GOALIE, stance=stance, phase="penalty_shootout", state=state),
+                       ball, k.team(), cfg)
+
+
+def test_penalty_watches_with_bottom_camera_and_never_walks():
+    m = None
+    balls = [k.ball_at_field(*SPOT, GOALIE), k.lost_ball(), k.ball_at_field(1000.0, 0.0, GOALIE)]
+    for f, b in enumerate(balls):
+        m, d = pstep(m, f, b)
+        assert d.state == "penalty" and d.head.camera == "bottom" and d.walk is None
+        assert d.action in ("sit", "stand")
+    m, d = pstep(m, 5, k.lost_ball())
+    assert d.head.mode == "scan" and d.head.pitch_rad == pytest.approx(SEED.penalty_scan_pitch_rad)
+
+
+def test_penalty_never_attacks_or_localises():
+    m, d = pstep(None, 0, k.ball(300.0, 0.0, at=GOALIE))   # stationary ball 300 mm away
+    assert d.state == "penalty" and d.action == "sit" and d.kick is None
+
+
+def _shot(speed, aim_y, cfg, n=60):
+    """A shot from the spot towards (goal line, aim_y); perfect estimates every frame."""
+    ang = math.atan2(aim_y - SPOT[1], -3000.0 - SPOT[0])
+    vx, vy = speed * math.cos(ang), speed * math.sin(ang)
+    m, out = None, []
+    for f in range(n):
+        t = f / k.FPS
+        fx, fy = SPOT[0] + vx * t, SPOT[1] + vy * t
+        if fx <= GOALIE.x_mm:
+            break
+        b = k.ball_at_field(fx, fy, GOALIE, vx=vx, vy=vy, frame=f)  # robot theta 0: same axes
+        m, d = pstep(m, f, b, cfg)
+        out.append((t, d))
+    t_cross = (GOALIE.x_mm - SPOT[0]) / vx
+    return out, t_cross
+
+
+@pytest.mark.parametrize("speed", [1000.0, 2000.0, 3000.0])
+@pytest.mark.parametrize("aim_y, block", [(500.0, "dive_left"), (-450.0, "dive_right"), (30.0, "squat")])
+def test_penalty_blocks_with_the_right_action(speed, aim_y, block):
+    out, t_cross = _shot(speed, aim_y, PHYS)
+    fired = [(t, d) for t, d in out if d.action in ("dive_left", "dive_right", "squat")]
+    assert fired and fired[0][1].action == block
+    assert fired[0][1].reason.startswith("penalty: ")
+    if block != "squat":
+        # physical preset: the dive starts >= 0.45 s before the ball reaches the goalie's line
+        assert t_cross - fired[0][0] >= 0.45
+
+
+def test_seed_confirmation_is_too_slow_for_fast_shots_physical_is_not():
+    out, t_cross = _shot(3000.0, 550.0, SEED)
+    t_seed = next(t for t, d in out if d.action == "dive_left")
+    out, _ = _shot(3000.0, 550.0, PHYS)
+    t_phys = next(t for t, d in out if d.action == "dive_left")
+    assert t_cross - t_seed < 0.45 <= t_cross - t_phys
+    assert next(d for t, d in _shot(3000.0, 550.0, SEED)[0] if d.action == "dive_left").confirm_frames == 7
+
+
+def test_after_block_it_keeps_the_action_forever():
+    # a shot to the left until the dive, then anything at all
+    ang = math.atan2(500.0, -1800.0)
+    m = None
+    for f in range(40):
+        t = f / k.FPS
+        b = k.ball_at_field(SPOT[0] + 2000 * math.cos(ang) * t, SPOT[1] + 2000 * math.sin(ang) * t, GOALIE,
+                            vx=2000 * math.cos(ang), vy=2000 * math.sin(ang))
+        m, d = pstep(m, f, b)
+        if d.action == "dive_left":
+            break
+    assert m.penalty_block == "dive_left"
+    for f2, b in enumerate([k.ball(200.0, 0.0, at=GOALIE), k.lost_ball(), k.ball(600.0, -300.0, -900.0, 0.0, at=GOALIE)]):
+        m, d = pstep(m, f + 1 + f2, b, stance="fallen")
+        assert d.action == "dive_left" and d.walk is None and "never move" in d.reason
+
+
+def test_physical_ignores_slow_creep_on_the_spot():
+    ball = k.ball_at_field(*SPOT, GOALIE, vx=-100.0, vy=0.0)  # "moving" at 100 mm/s: filter noise
+    m = None
+    for f in range(10):
+        m, d = pstep(m, f, ball, PHYS)
+        assert d.action == "sit" and "approach speed" in d.reason

@@ -1,0 +1,129 @@
+"""The replayer: the tick rule, bit-exact re-execution, checkpoints, what-if and exports."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from replay import records as r
+from replay import topics as tp
+from replay.compare import check, decision_diffs, first_difference
+from replay.config import load_config
+from replay.log import LogReader, LogWriter
+from replay.replayer import Replayer, replay_file
+
+from minilog import FRAME_NS, write_minilog
+
+
+@pytest.fixture(scope="module")
+def minilog(tmp_path_factory):
+    return write_minilog(tmp_path_factory.mktemp("mini") / "mini.mcap")
+
+
+def test_replay_reproduces_online_outputs_exactly(minilog):
+    results = replay_file(minilog)
+    assert len(results) == 300  # 150 frames x 2 robots
+    rep = check(results)
+    assert rep.ok, rep.summary()
+    assert rep.compared == {"ball": 300, "team_ball": 300, "behaviour": 150}
+
+
+def test_check_reports_first_mismatch_when_config_differs(minilog):
+    cfg = load_config(overrides=["filters.mode_threshold=1e9"])
+    rep = check(Replayer(minilog, cfg))
+    assert not rep.ok
+    assert rep.first is not None and rep.first.topic in ("ball", "behaviour", "team_ball")
+    assert "mismatch at robot" in rep.first.line()
+
+
+def test_results_are_in_log_time_order_and_cover_both_robots(minilog):
+    res = replay_file(minilog)
+    times = [x.time_ns for x in res]
+    assert times == sorted(times)
+    assert {x.robot for x in res} == {1, 2}
+    assert all(x.truth_ball is not None for x in res)
+
+
+def test_tick_rule_input_after_vision_at_same_time_counts(tmp_path):
+    """Inputs at the vision message's log time count, whatever their order in the file."""
+    p = tmp_path / "order.mcap"
+    with LogWriter(p) as w:
+        w.write(tp.robot_topic(1, "info"), r.RobotInfo(player=1, team=0, role="striker"), 0)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=0, seen=False), 10)
+        w.write(tp.robot_topic(1, "odometry"), r.Odometry(forward_mm=5.0, left_mm=0.0, turn_rad=0.0), 10)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=1, seen=False), 20)
+        w.write(tp.robot_topic(1, "odometry"), r.Odometry(forward_mm=9.0, left_mm=0.0, turn_rad=0.0), 25)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=2, seen=False), 30)
+    res = replay_file(p)
+    assert [x.tick.odometry.forward_mm for x in res] == [5.0, 5.0, 9.0]  # held between ticks
+
+
+def test_team_packets_are_collected_since_previous_tick(tmp_path):
+    p = tmp_path / "team.mcap"
+    pk = lambda s: r.TeamPacket(sender=2, ball_x_mm=1.0, ball_y_mm=2.0, ball_var_mm2=100.0, sent_ns=s)
+    with LogWriter(p) as w:
+        w.write(tp.robot_topic(1, "info"), r.RobotInfo(player=1, team=0, role="striker"), 0)
+        w.write(tp.robot_topic(1, "team/rx"), pk(1), 5)
+        w.write(tp.robot_topic(1, "team/rx"), pk(2), 7)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=0, seen=False), 10)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=1, seen=False), 20)
+        w.write(tp.robot_topic(1, "team/rx"), pk(3), 30)
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=2, seen=False), 30)
+    res = replay_file(p)
+    assert [[q.sent_ns for q in x.tick.team_rx] for x in res] == [[1, 2], [], [3]]
+
+
+def test_seek_from_checkpoint_equals_full_run(minilog):
+    rp = Replayer(minilog, checkpoint_every=20)
+    full = list(rp.run())
+    assert len(rp.checkpoints) >= 5
+    t = full[200].time_ns
+    resumed = list(rp.from_time(t))
+    tail = [x for x in full if x.time_ns >= t]
+    assert len(resumed) == len(tail)
+    for a, b in zip(resumed, tail):
+        assert first_difference(a.outputs.ball, b.outputs.ball) is None
+        assert a.outputs.decision == b.outputs.decision
+
+
+def test_what_if_diff_lists_changed_decisions(minilog):
+    base = replay_file(minilog)
+    assert list(decision_diffs(base)) == []
+    cfg = load_config(overrides=["behaviour.dive_distance_mm=1"])
+    diffs = list(decision_diffs(Replayer(minilog, cfg)))
+    logged_dives = [x for x in base if x.outputs.decision and x.outputs.decision.action.startswith("dive")]
+    assert logged_dives, "the mini log's ball must make the goalie dive"
+    assert diffs and all(d.logged_action != d.action or d.logged_state != d.state for d in diffs)
+
+
+def test_team_recomputed_mode_uses_sender_recomputed_packets(minilog):
+    logged = replay_file(minilog)
+    recomputed = replay_file(minilog, team="recomputed")
+    # same config: recomputed packets equal the logged ones, so outputs agree exactly
+    assert check(recomputed).ok
+    assert [x.outputs.team_ball for x in logged] == [x.outputs.team_ball for x in recomputed]
+    # a changed filter config changes what teammates would have sent
+    cfg = load_config(overrides=["filters.team_max_age_s=100"])
+    a = [x.tick.team_rx for x in Replayer(minilog, cfg, team="logged") if x.tick.team_rx]
+    assert a
+
+
+def test_annotated_export_round_trips(minilog, tmp_path):
+    from replay.annotate import AnnotatedWriter
+    out = tmp_path / "ann.mcap"
+    cfg = load_config(overrides=["behaviour.dive_distance_mm=1"])
+    rp = Replayer(minilog, cfg)
+    w = AnnotatedWriter(out)
+    for res in rp.run(tap=w.group):
+        w.results([res])
+    w.close()
+    topics = {}
+    for m in LogReader(out):
+        topics[m.topic] = topics.get(m.topic, 0) + 1
+    assert topics["/robot/1/behaviour"] == 150
+    assert topics["/robot/1/vision/ball"] == 150
+    assert topics.get("/logged/robot/1/behaviour", 0) > 0  # the logged decisions that differ
+    assert "/truth/ball" in topics
+    # the export replays to the same recomputed outputs
+    assert check(Replayer(out, cfg)).ok

@@ -1,0 +1,108 @@
+"""sim2d scenarios end to end: each kind runs, same seed same log, and replay is bit exact."""
+
+import hashlib
+import math
+
+import msgspec
+import pytest
+from mcap.reader import make_reader
+
+pytest.importorskip("behaviour.goalie")
+
+from replay import records as r
+from replay import topics as tp
+from replay.config import preset
+from replay.log import LogReader
+from replay.pipeline import step
+from replay.tick import Tick
+from sim2d.run import run_scenario
+
+
+def _digest(path):
+    d = hashlib.sha256()
+    with open(path, "rb") as f:
+        for _, c, m in make_reader(f).iter_messages():
+            d.update(c.topic.encode()); d.update(m.log_time.to_bytes(8, "little")); d.update(m.data)
+    return d.hexdigest()
+
+
+def _replay_mismatches(path, cfg):
+    """Rebuild ticks by sample-and-hold (rule 3) and compare recomputed outputs."""
+    held: dict = {}
+    rx: dict = {}
+    states: dict = {}
+    pending: dict = {}
+    game = None
+    bad = checked = 0
+    enc = msgspec.json.encode
+    for msg in LogReader(path):
+        info = tp.parse(msg.topic)
+        if msg.topic == tp.GAME:
+            game = msg.record
+            continue
+        if info is None or info.robot is None or info.kind == "truth":
+            continue
+        n, suf = info.robot, info.suffix
+        if suf == "team/rx":
+            rx.setdefault(n, []).append(msg.record)
+        elif suf == "vision/ball":
+            h = held.get(n, {})
+            tick = Tick(robot=n, frame=msg.record.frame, time_ns=msg.log_time_ns, vision=msg.record,
+                        odometry=h.get("odometry"), head=h.get("head"), pose=h.get("pose"),
+                        motion=h.get("motion"), info=h.get("info"), game=game,
+                        team_rx=tuple(rx.pop(n, [])))
+            states[n], pending[n] = step(states.get(n), tick, cfg)
+        elif suf in ("ball", "team_ball", "behaviour"):
+            out = pending[n]
+            ref = {"ball": out.ball, "team_ball": out.team_ball, "behaviour": out.decision}[suf]
+            checked += 1
+            bad += enc(ref) != enc(msg.record)
+        else:
+            held.setdefault(n, {})[suf] = msg.record
+    return checked, bad
+
+
+def test_penalty_deterministic_and_replays_exactly(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    ra = run_scenario("penalty", seed=5, out=a, shots=3)
+    run_scenario("penalty", seed=5, out=b, shots=3)
+    assert _digest(a) == _digest(b)
+    checked, bad = _replay_mismatches(a, preset("physical"))
+    assert checked > 100 and bad == 0
+    assert len(ra.trials) == 3 and ra.summary_line().startswith("penalty:")
+    assert ra.to_dict()["summary"]["shots"] == 3
+
+
+def test_penalty_shot_at_goalies_left_meets_dive_left(tmp_path):
+    # seed 5 shot 0 is aimed at the goalie's left (y > 0)
+    res = run_scenario("penalty", seed=5, out=tmp_path / "p.mcap", shots=1)
+    t = res.trials[0]
+    assert t["aimed"] == "left"
+    assert t["goalie_action"] == "dive_left"
+    assert t["saved"]
+
+
+@pytest.mark.parametrize("name,params", [("patrol", {"trials": 2}), ("teamball", {"seconds": 6.0}),
+                                         ("match", {"minutes": 0.25})])
+def test_scenarios_run_and_replay(tmp_path, name, params):
+    p = tmp_path / f"{name}.mcap"
+    res = run_scenario(name, seed=3, out=p, **params)
+    assert res.trials and res.summary and not res.interrupted
+    checked, bad = _replay_mismatches(p, preset("physical"))
+    assert checked > 0 and bad == 0
+
+
+def test_squat_variants(tmp_path):
+    res = run_scenario("squat", seed=1, out=tmp_path / "s.mcap", variant="both")
+    s = res.summary
+    assert s["tests"] == 66
+    assert s["foot_forward"]["held"] < s["naive"]["held"]
+    assert s["foot_forward"]["shot_forward"] > 0
+
+
+def test_patrol_classification():
+    from sim2d.scenarios.patrol import classify
+    assert classify(-2600.0, 0.0, 0.0, -1000.0, 0.0)["category"] == "correct"
+    assert classify(-2600.0, 0.0, math.pi, -1000.0, 0.0)["category"] == "incorrect_heading"
+    assert classify(-2000.0, 0.0, 0.0, -1000.0, 0.0)["category"] == "out_of_position"
+    assert classify(-2000.0, 0.0, math.pi, -1000.0, 0.0)["category"] == "incorrect_both"

@@ -1,0 +1,201 @@
+"""filters.ukf: agreement with filterpy, vectorisation, and numerical guards."""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from filters import ukf
+from filters.ukf import NonFiniteMeasurement, UnscentedKalmanFilter
+
+fp_ukf = pytest.importorskip("filterpy.kalman")
+
+
+# ---------------------------------------------------------------- three problems (batched fx/hx)
+
+def fx_cv(s, dt):
+    """Constant velocity, state (x, vx, y, vy)."""
+    out = s.copy()
+    out[:, 0] += s[:, 1] * dt
+    out[:, 2] += s[:, 3] * dt
+    return out
+
+
+def hx_pos(s):
+    return s[:, [0, 2]]
+
+
+def hx_range(s, station=(0.0, -500.0)):
+    return np.hypot(s[:, 0] - station[0], s[:, 2] - station[1])[:, None]
+
+
+def hx_polar(s):
+    return np.stack((np.hypot(s[:, 0], s[:, 2]), np.arctan2(s[:, 2], s[:, 0])), axis=1)
+
+
+def _single(f):
+    """filterpy calls fx/hx one sigma point at a time."""
+    return lambda x, *a, **k: f(np.asarray(x)[None, :], *a, **k)[0]
+
+
+PROBLEMS = {
+    "linear_cv": (hx_pos, 2, lambda x: x[[0, 2]] + 0.0, np.diag([25.0, 25.0])),
+    "range_only": (hx_range, 1, lambda x: np.array([np.hypot(x[0], x[2] + 500.0)]), np.array([[100.0]])),
+    "polar": (hx_polar, 2, lambda x: np.array([np.hypot(x[0], x[2]), np.arctan2(x[2], x[0])]),
+              np.diag([400.0, 1e-4])),
+}
+
+
+def _pair(hx, dim_z, R, alpha, beta, kappa):
+    ours = UnscentedKalmanFilter(4, dim_z, fx_cv, hx, alpha=alpha, beta=beta, kappa=kappa)
+    pts = fp_ukf.MerweScaledSigmaPoints(4, alpha=alpha, beta=beta, kappa=kappa)
+    theirs = fp_ukf.UnscentedKalmanFilter(dim_x=4, dim_z=dim_z, dt=1 / 30, hx=_single(hx), fx=_single(fx_cv),
+                                          points=pts)
+    x0 = np.array([1000.0, 300.0, 400.0, -200.0])
+    P0 = np.diag([400.0, 1e4, 400.0, 1e4])
+    P0[0, 1] = P0[1, 0] = 50.0
+    Q = np.diag([1.0, 50.0, 1.0, 50.0])
+    for f in (ours, theirs):
+        f.x, f.P, f.Q, f.R = x0.copy(), P0.copy(), Q.copy(), R.copy()
+    return ours, theirs
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / max(np.linalg.norm(b), 1e-300))
+
+
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+@pytest.mark.parametrize("params", [(1.0, 2.0, 0.0), (0.5, 2.0, 0.0), (0.3, 2.0, 1.0)])
+def test_agrees_with_filterpy(name, params):
+    hx, dim_z, h_true, R = PROBLEMS[name]
+    ours, theirs = _pair(hx, dim_z, R, *params)
+    rng = np.random.default_rng(7)
+    truth = np.array([1000.0, 300.0, 400.0, -200.0])
+    for k in range(60):
+        dt = [1 / 30, 1 / 15, 0.0, 0.2][k % 4]
+        truth = fx_cv(truth[None, :], dt)[0]
+        z = h_true(truth) + rng.normal(0.0, np.sqrt(np.diag(R)))
+        ours.predict(dt)
+        theirs.predict(dt=dt)
+        assert _rel(ours.x, theirs.x) < 1e-9 and _rel(ours.P, theirs.P) < 1e-9
+        ours.update(z)
+        theirs.update(z)
+        assert _rel(ours.x, theirs.x) < 1e-9, (name, k)
+        assert _rel(ours.P, theirs.P) < 1e-9, (name, k)
+        assert _rel(ours.K, theirs.K) < 1e-9
+    assert ours.repairs == 0 and ours.rejected == 0
+
+
+def test_weights_and_sigma_points_match_filterpy():
+    for n, a, b, k in [(4, 1.0, 2.0, 0.0), (2, 0.5, 2.0, 0.0), (4, 1e-3, 2.0, -1.0)]:
+        wm, wc, c = ukf.merwe_weights(n, a, b, k)
+        pts = fp_ukf.MerweScaledSigmaPoints(n, alpha=a, beta=b, kappa=k)
+        np.testing.assert_allclose(wm, pts.Wm, rtol=1e-12)
+        np.testing.assert_allclose(wc, pts.Wc, rtol=1e-12)
+        assert abs(wm.sum() - 1.0) < 1e-6
+        x = np.arange(n, dtype=float)
+        P = np.eye(n) * 4.0 + 0.5
+        sig, rep = ukf.sigma_points(x, P, c)
+        np.testing.assert_allclose(sig, pts.sigma_points(x, P), rtol=1e-12, atol=1e-12)
+        assert not rep and not wm.flags.writeable
+
+
+def test_fx_called_once_with_all_sigma_points():
+    calls = []
+
+    def fx(s, dt):
+        calls.append(s.shape)
+        return s
+
+    f = UnscentedKalmanFilter(3, 1, fx, lambda s: s[:, :1])
+    f.predict(0.1)
+    assert calls == [(7, 3)]
+
+
+def test_symmetric_after_every_step():
+    ours, _ = _pair(hx_polar, 2, np.diag([400.0, 1e-4]), 1.0, 2.0, 0.0)
+    for k in range(20):
+        ours.predict(0.05)
+        assert np.array_equal(ours.P, ours.P.T)
+        ours.update(np.array([1200.0 + k, 0.35]))
+        assert np.array_equal(ours.P, ours.P.T)
+
+
+def test_non_finite_measurement_is_rejected_and_counted():
+    ours, _ = _pair(hx_pos, 2, np.diag([25.0, 25.0]), 1.0, 2.0, 0.0)
+    ours.predict(0.1)
+    x, P = ours.x.copy(), ours.P.copy()
+    for bad in ([np.nan, 1.0], [np.inf, 0.0]):
+        with pytest.warns(NonFiniteMeasurement):
+            assert ours.update(np.array(bad)) is False
+    with pytest.warns(NonFiniteMeasurement):
+        assert ours.update(np.array([1.0, 2.0]), R=np.diag([np.nan, 1.0])) is False
+    assert ours.rejected == 3
+    assert np.array_equal(ours.x, x) and np.array_equal(ours.P, P)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ours.update(np.array([1010.0, 395.0])) is True
+    assert ours.rejected == 3
+
+
+def test_failed_cholesky_is_repaired_and_counted():
+    f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1])
+    f.P = np.array([[1.0, 2.0], [2.0, 1.0]])        # indefinite: eigenvalues 3 and -1
+    f.Q = np.zeros((2, 2))
+    f.predict(0.1)
+    assert f.repairs == 1
+    assert np.all(np.linalg.eigvalsh(f.P) > 0)
+    assert np.array_equal(f.P, f.P.T)
+
+
+def test_repair_psd_clips_only_bad_eigenvalues():
+    good = np.array([[4.0, 1.0], [1.0, 3.0]])
+    np.testing.assert_allclose(ukf.repair_psd(good), good, rtol=1e-12)
+    bad = np.array([[1.0, 0.0], [0.0, -5.0]])
+    fixed = ukf.repair_psd(bad)
+    assert fixed[0, 0] == pytest.approx(1.0) and 0 < fixed[1, 1] < 1e-6
+
+
+def test_update_loses_no_definiteness_when_R_is_tiny():
+    """P - K S K^T with R << P cancels; the repair keeps P positive definite."""
+    f = UnscentedKalmanFilter(2, 2, lambda s, dt: s, lambda s: s)
+    f.x, f.P, f.Q = np.zeros(2), np.diag([1e16, 1e16]), np.zeros((2, 2))
+    f.update(np.array([1.0, 2.0]), R=np.diag([1e-12, 1e-12]))
+    np.linalg.cholesky(f.P)
+    assert f.x == pytest.approx([1.0, 2.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([0.0, 1 / 30, 1.0, 1e3]),
+                          st.floats(-1e6, 1e6), st.floats(-1e6, 1e6),
+                          st.sampled_from([1e-9, 1.0, 1e6])), min_size=1, max_size=25))
+def test_property_P_symmetric_positive_definite(seq):
+    f = UnscentedKalmanFilter(4, 2, fx_cv, hx_pos)
+    f.Q = np.diag([1.0, 10.0, 1.0, 10.0])
+    for dt, zx, zy, r in seq:
+        f.predict(dt)
+        f.update(np.array([zx, zy]), R=np.eye(2) * r)
+        assert np.array_equal(f.P, f.P.T)
+        np.linalg.cholesky(f.P)
+        assert np.isfinite(f.x).all()
+
+
+def test_faster_than_filterpy():
+    ours, theirs = _pair(hx_polar, 2, np.diag([400.0, 1e-4]), 1.0, 2.0, 0.0)
+    z = np.array([1050.0, 0.37])
+
+    def bench(f, **kw):
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            for _ in range(200):
+                f.predict(**kw)
+                f.update(z)
+            best = min(best, time.perf_counter() - t)
+        return best
+
+    assert bench(ours, dt=1 / 30) < bench(theirs, dt=1 / 30)
