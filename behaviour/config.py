@@ -94,7 +94,7 @@ class BehaviourConfig:
     kick_loc_sd_mm: float = 300.0          # §4.1.5 striker (ours): kick only if pose sd below this
     goalie_kick_loc_sd_mm: float = 800.0   # §4.1.5: ... its localisation threshold is lowered
     side_kick_angle_deg: float = 60.0      # §4.1.5 striker (ours): side kick when the forward line-up is this far off
-    goalie_side_kick_angle_deg: float = 100.0  # §4.1.5/§6.3: forward kick preferred by the goalie
+    goalie_side_kick_angle_deg: float = 80.0   # §4.1.5/§6.3: forward kick preferred by the goalie (max saving is 90)
     kick_cooldown_frames: int = 30         # §4.1.5 striker (ours): one kick request, then wait this long
 
     # ------------------------------------------------------------ reposition (§4.1.6)

@@ -106,6 +106,7 @@ class _Step:
                 return self.out("defend", a, f"{a} commanded {held:.2f} s ago: hold ({held:.2f} s < {hold:g} s)",
                                 confirm=m.confirm_count)
             self._reset_block()
+            self.m = m = replace(m, confirm_action=None, confirm_count=0)   # a new block needs 7 new frames
             if a != "squat":
                 upd.update(reposition=True, reposition_why=f"{a} not reported by the motion in {hold:g} s")
         c = self.intercept()

@@ -27,13 +27,17 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
     head = (track_head(cfg, v, "bottom") if v.source == "own"
             else HeadCommand(mode="scan", camera="bottom", pitch_rad=float(cfg.penalty_scan_pitch_rad)))
 
-    if m.penalty_block is not None:
+    g = tick.game
+    if m.penalty_block is not None and g is not None and g.state != "playing":
+        # A new shot: the referee re-placed the ball and goalie (set/ready), so the block of
+        # the previous shot no longer holds.
+        upd.update(penalty_block=None, penalty_block_ns=None)
+    elif m.penalty_block is not None:
         held = (now - (now if m.penalty_block_ns is None else m.penalty_block_ns)) * 1e-9
         upd.update(confirm_action=None, confirm_count=0)
         # The block action itself, every tick: the simulator keeps the robot down (no get-up).
         return out(m.penalty_block, f"penalty: blocked with {m.penalty_block} {held:.1f} s ago; "
                    "hold it, never move after the block (§4.3)", head)
-    g = tick.game
     if g is not None and g.state != "playing":
         upd.update(confirm_action=None, confirm_count=0)
         return out("stand", f"penalty shoot-out, game {g.state}: wait at the placed spot", head)

@@ -28,8 +28,6 @@ from replay.tick import Tick
 from . import ukf
 from .config import FilterConfig
 
-_EMPTY4 = ([0.0, 0.0, 0.0, 0.0], [[0.0] * 4 for _ in range(4)])
-
 
 @dataclass(frozen=True)
 class ModeState:
@@ -279,20 +277,25 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
     prev = state if state is not None else BallState(time_ns=now, mode_since_ns=now)
     dt = min(max((now - prev.time_ns) * 1e-9, 0.0), cfg.max_dt_s)
 
-    head, odo_now = tick.head or prev.head, tick.odometry or prev.odometry
-    dhead = None
-    head_speed = 0.0
+    # sample and hold; a non-finite reading is ignored (it would poison every later difference)
+    head, odo_now = prev.head, prev.odometry
+    if tick.head is not None and math.isfinite(tick.head.yaw_rad + tick.head.pitch_rad):
+        head = tick.head
+    o = tick.odometry
+    if o is not None and math.isfinite(o.forward_mm + o.left_mm + o.turn_rad):
+        odo_now = o
+    dhead, head_speed = None, 0.0
     if head is not None and prev.head is not None:
         dyaw, dpitch = head.yaw_rad - prev.head.yaw_rad, head.pitch_rad - prev.head.pitch_rad
         if dt > 0.0:
             head_speed = math.hypot(dyaw, dpitch) / dt
-        if cfg.head_compensation and (dyaw or dpitch) and math.isfinite(dyaw + dpitch):
+        if cfg.head_compensation and (dyaw or dpitch):
             dhead = (dyaw, dpitch)
     dodo = None
     if cfg.odometry_compensation and odo_now is not None and prev.odometry is not None:
-        o, p = odo_now, prev.odometry
-        delta = (o.forward_mm - p.forward_mm, o.left_mm - p.left_mm, o.turn_rad - p.turn_rad)
-        if any(delta) and all(math.isfinite(v) for v in delta):
+        p = prev.odometry
+        delta = (odo_now.forward_mm - p.forward_mm, odo_now.left_mm - p.left_mm, odo_now.turn_rad - p.turn_rad)
+        if any(delta):
             dodo = delta
 
     # fallen, getting up or diving: the camera looks anywhere and odometry slips (docs/filters.md)
@@ -333,7 +336,7 @@ def estimate(tick: Tick, st: BallState, w: float) -> r.BallEstimate:
     pose = tick.pose
     px, py, pth = (pose.x_mm, pose.y_mm, pose.theta_rad) if pose is not None else (0.0, 0.0, 0.0)
     if st.moving is None or st.stationary is None:
-        mx, mP = _EMPTY4
+        mx, mP = [0.0] * 4, [[0.0] * 4 for _ in range(4)]
         moving = r.ModeEstimate(x=mx, cov=mP)
         stationary = r.ModeEstimate(x=mx[:2], cov=[row[:2] for row in mP[:2]])
         return r.BallEstimate(frame=tick.frame, mode="stationary", weight=0.0, x_mm=0.0, y_mm=0.0,

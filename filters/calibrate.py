@@ -60,12 +60,31 @@ def mode_scores(mode: np.ndarray, truth: np.ndarray, kind: np.ndarray, traj: np.
             "flips": int(flips.sum())}
 
 
+def kick_latency(cfg: FilterConfig, seeds: range) -> tuple[list[int], list[int]]:
+    """Frames from the kick to mode 'moving' (99 if never), for fast (> 1 m/s) and slow kicks."""
+    fast, slow = [], []
+    for seed in seeds:
+        ticks, truth = trajectory("kicked", seed * 10 + 2, seconds=6.0, decel_mm_s2=400.0, cfg=cfg)
+        speed = np.hypot(truth[:, 2], truth[:, 3])
+        kick = int(np.argmax(speed > 0))
+        st, lat = None, 99
+        for i, tick in enumerate(ticks):
+            st, est = ball_step(st, tick, cfg)
+            if i >= kick and est.mode == "moving" and lat == 99:
+                lat = i - kick
+        (fast if speed[kick] > 1000.0 else slow).append(lat)
+    return fast, slow
+
+
 def main() -> None:  # pragma: no cover - a report, run by hand
     base = filter_preset("physical")
     seeds = range(40)
     for q in (6.25e4, 2.5e5, 1e6):
         w, _, truth, _, _ = run(dataclasses.replace(base, q_acc_mm2_s3=q), seeds)
-        print(f"q_acc_mm2_s3 {q:g}: AUC of w {auc(w, truth):.4f}")
+        fast, slow = kick_latency(dataclasses.replace(base, q_acc_mm2_s3=q), seeds)
+        print(f"q_acc_mm2_s3 {q:g}: AUC of w {auc(w, truth):.4f}; frames kick -> moving at threshold "
+              f"{base.mode_threshold:g}: fast kicks median {np.median(fast):g} p90 {np.percentile(fast, 90):.1f}, "
+              f"slow kicks median {np.median(slow):g} p90 {np.percentile(slow, 90):.1f}")
     w, _, truth, kind, traj = run(base, seeds)
     print(f"{len(w)} frames, {int(truth.sum())} truly moving (speed > {MOVING_MM_S} mm/s)")
     ths = [0.0035, 0.1, 0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4, 5, 6, 8, 12, 20, 50]
@@ -76,7 +95,7 @@ def main() -> None:  # pragma: no cover - a report, run by hand
         if sel.any():
             print(f"  {name}: w of truly stationary frames, percentiles 50/90/99/99.9: "
                   + " ".join(f"{v:.2f}" for v in np.percentile(w[sel], [50, 90, 99, 99.9])))
-    for thr in (3.0, 4.0, 5.0, 6.0):
+    for thr in (2.0, 3.0, 4.0, 5.0):
         for ratio in (1.0, 0.5):
             for dwell in (0.0, 0.1, 0.2):
                 cfg = dataclasses.replace(base, mode_threshold=thr, mode_exit_ratio=ratio, mode_min_dwell_s=dwell)

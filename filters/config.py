@@ -28,14 +28,14 @@ class FilterConfig:
     sigma_d_frac: float = 0.05               # §3.2.1 distance sigma, proportional part (x d)
     sigma_d_mm: float = 10.0                 # §3.2.1 distance sigma, constant part (mm)
     sigma_h_rad: float = 0.02                # §3.2.1 heading sigma (rad)
-    head_blur_s: float = 0.02                # §3.2.4 heading sigma += this x head angular speed (rad/s)
+    head_blur_s: float = 0.03                # §3.2.4 heading sigma += this x head angular speed (rad/s), = sim2d
     r_floor_mm2: float = 1.0                 # §3.2.1 added to R's diagonal so R is never singular
     max_obs_distance_mm: float = 20000.0     # §3.2.1 farther (or <= 0, non-finite) detections rejected
 
     # §3.1 / §3.2.1 time update: x += v dt, velocity decays
     friction_per_s: float = 1.0              # §3.1 velocity factor per second (seed: 0.9 per 30 Hz frame)
     decel_mm_s2: float = 400.0               # §3.1 linear rolling deceleration (physical model)
-    q_acc_mm2_s3: float = 62500.0            # §3.1 white-noise acceleration density, moving mode (calibrated)
+    q_acc_mm2_s3: float = 250000.0           # §3.1 white-noise acceleration density, moving mode (swept)
     q_stat_mm2_s: float = 400.0              # §3.2.2 position random walk, stationary mode
     init_vel_var_mm2_s2: float = 1000000.0   # §3.2.2 velocity variance when the moving mode starts
     max_dt_s: float = 5.0                    # §3.1 longest single time update (longer gaps are capped)

@@ -267,6 +267,7 @@ LINE_WHITE = (240, 240, 240)
 GOAL_YELLOW = (235, 210, 40)
 TRUTH_BALL = (255, 255, 255)
 TRUTH_ROBOT = (180, 180, 180)
+TRUTH_OPPONENT = (255, 120, 120)
 VISION = (255, 80, 200)
 MOVING = (255, 140, 0)
 STATIONARY = (60, 170, 255)
@@ -302,3 +303,8 @@ def rgba32(c: tuple[int, int, int], a: int = 255) -> int:
 
 def bgr(c: tuple[int, int, int]) -> tuple[int, int, int]:
     return (c[2], c[1], c[0])
+
+
+def truth_robot_colour(truth) -> tuple[int, int, int]:
+    """Grey for our robots, light red for the opponents (TruthRobot.team == 1)."""
+    return TRUTH_OPPONENT if getattr(truth, "team", None) == 1 else TRUTH_ROBOT

@@ -8,7 +8,10 @@ listed in docs/rendering.md; geometry comes from offnao/draw.py, shared with the
 
 from __future__ import annotations
 
+import atexit
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -45,6 +48,11 @@ class RrdSummary:
     def entities(self) -> tuple[str, ...]:
         return tuple(sorted(set(self.rows) | set(self.static)))
 
+    def __str__(self) -> str:
+        robots = ", ".join(str(r) for r in self.robots)
+        return (f"{self.ticks} ticks, robots {robots or '-'}, {len(self.entities)} entities, "
+                f"{sum(self.rows.values())} rows, {self.bytes / 1e6:.1f} MB, {self.seconds:.2f} s")
+
 
 def _u32(c, a: int = 255) -> int:
     return draw.rgba32(c, a)
@@ -67,7 +75,8 @@ class RerunSink:
         self._last: dict[tuple, Any] = {}          # last logged value per (robot, series)
         self._values: dict[str, list[str]] = {}    # state values seen per series kind
         self._styled: set[str] = set()
-        self._truth: dict[str, list] = {"frame": [], "t": [], "ball": [], "rob": [], "n": [], "lab": []}
+        self._truth: dict[str, list] = {"frame": [], "t": [], "ball": [], "rob": [], "n": [], "lab": [],
+                                        "col": []}
         self._truth_t = -1
         self._log_static_field()
 
@@ -136,7 +145,9 @@ class RerunSink:
             tr["n"].append(len(robs))
             for k, v in robs:
                 tr["rob"].append((v.x_mm, v.y_mm, v.theta_rad))
-                tr["lab"].append(f"{k}" + (f" {v.stance}" if v.stance else ""))
+                opp = getattr(v, "team", None) == 1
+                tr["lab"].append(f"{'opp ' if opp else ''}{k}" + (f" {v.stance}" if v.stance else ""))
+                tr["col"].append(_u32(draw.truth_robot_colour(v)))
         self._pending += 1
         if self._pending >= self.flush_every:
             self.flush()
@@ -174,15 +185,14 @@ class RerunSink:
         if n.sum():
             rob = np.asarray(tr["rob"], np.float64).reshape(-1, 3)
             self._send("field/truth/robots", fr, t, rr.Points2D.columns(
-                positions=rob[:, :2], labels=tr["lab"]).partition(n))
+                positions=rob[:, :2], labels=tr["lab"], colors=np.asarray(tr["col"], np.uint32)).partition(n))
             self._send("field/truth/robots/heading", fr, t, rr.Arrows2D.columns(
-                origins=rob[:, :2], vectors=draw.heading_arrows(rob, 200.0)).partition(n))
+                origins=rob[:, :2], vectors=draw.heading_arrows(rob, 200.0),
+                colors=np.asarray(tr["col"], np.uint32)).partition(n))
             if "field/truth/robots" not in self._styled:
                 self._styled.add("field/truth/robots")
-                self._static("field/truth/robots", rr.Points2D.from_fields(
-                    colors=_u32(draw.TRUTH_ROBOT), radii=120.0, show_labels=False))
-                self._static("field/truth/robots/heading", rr.Arrows2D.from_fields(
-                    colors=_u32(draw.TRUTH_ROBOT), radii=15.0))
+                self._static("field/truth/robots", rr.Points2D.from_fields(radii=120.0, show_labels=False))
+                self._static("field/truth/robots/heading", rr.Arrows2D.from_fields(radii=15.0))
         if "field/truth/ball/velocity" not in self._styled:
             self._styled.add("field/truth/ball/velocity")
             self._static("field/truth/ball/velocity", rr.Arrows2D.from_fields(
@@ -259,7 +269,7 @@ def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
     rec = rr.RecordingStream(application_id)
     rec.save(str(path))
     if recording_name:
-        rec.send_recording_name(recording_name)
+        rec.send_recording_name(str(recording_name))
     sink = _make_sink(rec, results, field, robots, threshold, config, flush_every)
     summary = sink.finish()
     for rid, col in sink.cols.items():
@@ -277,31 +287,60 @@ def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
 # ---------------------------------------------------------------- live viewers
 
 
-@dataclass
-class StreamHandle:
-    """What `stream` started: the recording, the URL to open (web viewer) and the
-    `rerun` server process, if any. `close()` flushes and stops what was started."""
+class StreamHandle(str):
+    """What `stream` returns: the URL to open (the web viewer page when serving, else the
+    gRPC URL), as a str, carrying the recording, the render summary and the `rerun`
+    server process, if any. Keep it referenced while viewing; `close()` stops what
+    `stream` started (also done at interpreter exit)."""
 
     recording: rr.RecordingStream
     summary: RrdSummary
-    url: Optional[str] = None
-    grpc_url: Optional[str] = None
-    process: Optional[subprocess.Popen] = None
+    grpc_url: Optional[str]
+    process: Optional[subprocess.Popen]
+
+    def __new__(cls, url: str, recording, summary, grpc_url=None, process=None):
+        self = super().__new__(cls, url)
+        self.recording, self.summary, self.grpc_url, self.process = recording, summary, grpc_url, process
+        return self
+
+    @property
+    def url(self) -> str:
+        return str(self)
 
     def close(self) -> None:
         try:
             self.recording.flush()
             self.recording.disconnect()
         finally:
-            if self.process is not None and self.process.poll() is None:
-                self.process.terminate()
-                try:
-                    self.process.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    self.process.kill()
+            _stop(self.process)
+
+
+def _stop(proc: Optional[subprocess.Popen]) -> None:
+    """Stop a process `serve_process` started, with its children (the `rerun` entry point
+    is a Python wrapper around the real binary): it runs in its own process group."""
+    if proc is None or proc.poll() is not None:
+        return
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=5)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def _rerun_exe() -> str:
+    """The rerun binary itself (rerun_cli's), else the `rerun` entry point."""
+    try:
+        import rerun_cli
+        exe = Path(rerun_cli.__file__).parent / "rerun"
+        if exe.exists():
+            return str(exe)
+    except ImportError:
+        pass
     here = Path(sys.executable).parent / "rerun"
     return str(here) if here.exists() else (shutil.which("rerun") or "rerun")
 
@@ -325,11 +364,13 @@ def serve_process(bind: str = "127.0.0.1", grpc_port: int = 9876, web_port: int 
     proc = subprocess.Popen(
         [_rerun_exe(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
          "--web-viewer-port", str(web_port)],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)
     ok = _wait_port(bind, grpc_port, timeout) and _wait_port(bind, web_port, timeout)
     if not ok:
-        proc.terminate()
+        _stop(proc)
         raise RuntimeError(f"rerun --serve-web did not start on {bind}:{grpc_port}/{web_port}")
+    atexit.register(_stop, proc)
     grpc_url = f"rerun+http://{bind}:{grpc_port}/proxy"
     url = f"http://{bind}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
     return proc, grpc_url, url
@@ -339,8 +380,8 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
            field: FieldGeometry = SPL2011, application_id: str = "offnao",
            recording_name: Optional[str] = None, robots: Optional[Iterable[int]] = None,
            threshold: Optional[float] = None, config: Any = None, bind: str = "127.0.0.1",
-           grpc_port: int = 9876, web_port: int = 9090, connect: Optional[str] = None,
-           flush_every: int = 512) -> StreamHandle:
+           grpc_port: int = 9876, web_port: Optional[int] = None, port: Optional[int] = None,
+           connect: Optional[str] = None, flush_every: int = 512) -> StreamHandle:
     """Send `results` to a live viewer as they come (flushing every `flush_every` ticks).
 
     spawn: start the native viewer (needs a display) and stream to it.
@@ -348,7 +389,14 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
            returned handle's `url` is the page to open. Keep the process alive while
            viewing; `handle.close()` stops it.
     connect: stream to an existing viewer/proxy at this rerun+http:// URL instead.
+    port: the web viewer's HTTP port when serving (default 9090), else the native
+          viewer's gRPC port (default `grpc_port`). `web_port` overrides it for serving.
+    Returns the URL (a str, see StreamHandle).
     """
+    if web_port is None:
+        web_port = port if (serve and port is not None) else 9090
+    if port is not None and not serve:
+        grpc_port = port
     robot_list, roles, results = _peek(results, robots)
     bp = default_blueprint(robot_list, field=field, roles=roles)
     rec = rr.RecordingStream(application_id)
@@ -368,9 +416,9 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     else:
         raise ValueError("stream: pass spawn=True, serve=True or connect=URL (or use write_rrd)")
     if recording_name:
-        rec.send_recording_name(recording_name)
+        rec.send_recording_name(str(recording_name))
     rec.send_blueprint(bp, make_active=True, make_default=True)
     sink = _make_sink(rec, results, field, robots, threshold, config, flush_every)
     summary = sink.finish()
     rec.flush()
-    return StreamHandle(rec, summary, url=url, grpc_url=grpc_url, process=proc)
+    return StreamHandle(url or grpc_url or "", rec, summary, grpc_url=grpc_url, process=proc)

@@ -63,7 +63,6 @@ def send_robot(sink, a: RobotArrays) -> None:
 
     # --- both ball modes, the chosen one highlighted
     ok = a.ball_valid
-    n_ok = int(ok.sum())
     for mode, pos, cov, hue, chosen in (
             ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, a.moving_chosen),
             ("stationary", a.sta_field, a.sta_cov_field, draw.STATIONARY, ~a.moving_chosen)):
@@ -79,7 +78,6 @@ def send_robot(sink, a: RobotArrays) -> None:
             send(f"{base}/ball/moving/velocity", fr, t, rr.Arrows2D.columns(
                 origins=pos[ok], vectors=a.mov_v_field[ok] * draw.VELOCITY_HORIZON_S, colors=colours,
                 radii=_pick(c, LN_CHOSEN, LN_OTHER).astype(np.float32)).partition(i32(ok)))
-    del n_ok
 
     # --- team ball and its variance (N_SIGMA standard deviations)
     tv = a.team_valid & np.isfinite(a.team[:, 0])

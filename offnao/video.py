@@ -144,9 +144,9 @@ def draw_truth(img: np.ndarray, cv: FieldCanvas, res: Any) -> None:
     for rid, tr in sorted((res.truth_robots or {}).items()):
         pose = np.array([[tr.x_mm, tr.y_mm, tr.theta_rad]])
         c = cv.px(pose[0, :2])
-        cv2.circle(img, _pt(c), cv.mm(120, 4), draw.bgr(draw.TRUTH_ROBOT), 1, aa)
-        cv2.line(img, _pt(c), _pt(cv.px(pose[0, :2] + draw.heading_arrows(pose, 200.0)[0])),
-                 draw.bgr(draw.TRUTH_ROBOT), 1, aa)
+        col = draw.bgr(draw.truth_robot_colour(tr))
+        cv2.circle(img, _pt(c), cv.mm(120, 4), col, 1, aa)
+        cv2.line(img, _pt(c), _pt(cv.px(pose[0, :2] + draw.heading_arrows(pose, 200.0)[0])), col, 1, aa)
     tb = res.truth_ball
     if tb is not None:
         c = cv.px((tb.x_mm, tb.y_mm))

@@ -262,7 +262,9 @@ class LogReader:
                     elif type(rec).__name__ == "Attachment":
                         self.stats.attachments += 1
             except (McapError, EOFError, struct.error) as e:
-                if _is_truncation(e):
+                # the end of the data in a file that ends with the footer magic is a corrupt
+                # length, not a cut
+                if _is_truncation(e) and self._ends_mid_record(f):
                     self.stats.truncated = True
                     self.stats.truncation = _describe(e)
                     return
@@ -287,6 +289,8 @@ class LogReader:
         """Heuristic: a cut file has no footer magic at its end."""
         try:
             size = os.fstat(f.fileno()).st_size
+            if size <= len(MCAP_MAGIC):  # only the leading magic survived the cut
+                return True
             with open(self.path, "rb") as g:
                 g.seek(max(0, size - len(MCAP_MAGIC)))
                 return g.read() != MCAP_MAGIC

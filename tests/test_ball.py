@@ -174,11 +174,9 @@ def test_odometry_keeps_a_field_fixed_ball_while_walking_and_turning():
     assert results[False][0] > 600.0
 
 
-SCAN = staticmethod(lambda t: 1.0 * math.sin(2 * math.pi * t))     # +-1 rad at 1 Hz: up to 6.3 rad/s
-
-
 @pytest.mark.parametrize("seed", [100, 101, 102, 103])
 def test_head_scan_over_a_stationary_ball(seed):
+    """Head yaw +-1 rad at 1 Hz (up to 6.3 rad/s): blur up to 0.19 rad in the detections."""
     ticks, _ = trajectory("stationary", seed, seconds=6.0, head_yaw=lambda t: math.sin(2 * math.pi * t), cfg=PHYS)
     moving = {}
     for comp in (True, False):
@@ -313,9 +311,10 @@ _step = st.tuples(
 
 
 @settings(max_examples=120, deadline=None)
-@given(st.lists(_step, min_size=1, max_size=30), st.sampled_from(["physical", "seed"]))
+@given(st.lists(_step, min_size=1, max_size=30), st.sampled_from(["physical", "seed", "far"]))
 def test_property_covariances_stay_symmetric_positive_definite(steps, preset):
-    cfg = filter_preset(preset)
+    """'far' accepts detections up to 1e13 mm, so huge distances reach the filter too."""
+    cfg = (dataclasses.replace(PHYS, max_obs_distance_mm=1e13) if preset == "far" else filter_preset(preset))
     s, t_ns, odo = None, 0, [0.0, 0.0, 0.0]
     for i, (dt, seen, d, h, dodo, head) in enumerate(steps):
         t_ns += dt
@@ -341,3 +340,17 @@ def test_unstable_stance_ignores_detections_and_grows_variance():
     s29, e29 = outs[29]
     assert e29.x_mm == pytest.approx(e19.x_mm) and not e29.seen and s29.rejected == 0
     assert e29.cov[0][0] > e19.cov[0][0] + PHYS.unstable_var_mm2_s * 9 / 30
+
+
+def test_non_finite_head_and_odometry_are_ignored():
+    nan = float("nan")
+    ticks = [tick(i, 1500.0, 0.1, odo=r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0),
+                  head=r.HeadAngles(yaw_rad=0.0, pitch_rad=0.0)) for i in range(10)]
+    ticks += [tick(10, 1500.0, 0.1, odo=r.Odometry(forward_mm=nan, left_mm=0.0, turn_rad=0.0),
+                   head=r.HeadAngles(yaw_rad=nan, pitch_rad=0.0))]
+    ticks += [tick(i, 1500.0, 0.1, odo=r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0),
+                   head=r.HeadAngles(yaw_rad=0.0, pitch_rad=0.0)) for i in range(11, 15)]
+    for s, e in run(ticks):
+        _check_floats(e)
+        assert math.isfinite(s.odometry.forward_mm) and math.isfinite(s.head.yaw_rad)
+    assert e.x_mm == pytest.approx(1500 * math.cos(0.1), abs=20.0)

@@ -255,11 +255,27 @@ def test_speed_well_under_100us():
     cases = [(k.tick(5, at=p, stance="sit"), k.ball(1300.0, 300.0, -900.0, -100.0, at=p)),
              (k.tick(5, at=p), k.ball_at_field(-1500.0, 1500.0, p, mode="moving")),
              (k.tick(5, at=p), k.lost_ball())]
-    n = 3000
+    n = 500
+    tm = k.team()
     for t, b in cases:
-        m, _ = goalie_step(None, t, b, k.team(), SEED)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            goalie_step(m, t, b, k.team(), SEED)
-        per = (time.perf_counter() - t0) / n
-        assert per < 100e-6, per
+        m, _ = goalie_step(None, t, b, tm, SEED)
+        best = math.inf
+        for _ in range(7):       # best of 7 batches: robust to a loaded machine
+            t0 = time.perf_counter()
+            for _ in range(n):
+                goalie_step(m, t, b, tm, SEED)
+            best = min(best, (time.perf_counter() - t0) / n)
+        assert best < 100e-6, best
+
+
+def test_expired_dive_needs_seven_new_frames():
+    """A log without motion feedback (stance stays sit): after the dive hold, no instant re-dive."""
+    p = k.pose()
+    m, acts = None, []
+    for f in range(50):
+        m, d = step(m, f, p, k.ball(1300.0, 400.0, -100.0, 0.0, at=p), stance="sit")
+        acts.append(d.action)
+    first = acts.index("dive_left")
+    hold = round(SEED.dive_hold_s * k.FPS)
+    after = acts[first + hold + 1:]
+    assert after[:6] == [a for a in after[:6] if not a.startswith("dive")], acts

@@ -4,10 +4,13 @@ rerun's own reader (entities, row counts, timelines, blueprint), plus the shared
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import time
 import urllib.request
 from pathlib import Path
 
@@ -204,20 +207,46 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_serve_binds_localhost():
-    exe = Path(sys.executable).parent / "rerun"
-    if not exe.exists() and not shutil.which("rerun"):
+def test_serve_binds_localhost(tmp_path):
+    from offnao.render import _rerun_exe
+    exe = _rerun_exe()
+    if not Path(exe).exists() and not shutil.which(exe):
         pytest.skip("no rerun binary")
     g, w = _free_port(), _free_port()
     h = stream(synthetic.make_results(10), serve=True, grpc_port=g, web_port=w)
+    saved = tmp_path / "served.rrd"
     try:
+        assert isinstance(h, str) and str(h) == h.url
         assert h.url.startswith(f"http://127.0.0.1:{w}/") and "127.0.0.1" in h.grpc_url
         assert urllib.request.urlopen(h.url, timeout=10).status == 200
         assert h.summary.ticks == 20
-        out = subprocess.run(["ss", "-ltn"], capture_output=True, text=True).stdout if shutil.which("ss") else ""
-        for port in (g, w):
-            lines = [ln for ln in out.splitlines() if f":{port} " in ln]
-            assert all("127.0.0.1" in ln for ln in lines), lines
+        if shutil.which("ss"):
+            out = subprocess.run(["ss", "-ltn"], capture_output=True, text=True).stdout
+            for port in (g, w):
+                lines = [ln for ln in out.splitlines() if f":{port} " in ln]
+                assert lines and all("127.0.0.1" in ln for ln in lines), lines
+        # a second client receives the recording from the proxy
+        client = subprocess.Popen([exe, h.grpc_url, "--save", str(saved), "--bind", "127.0.0.1",
+                                   "--port", str(_free_port())], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 20
+            rows = {}
+            while time.monotonic() < deadline:
+                time.sleep(0.5)
+                if saved.exists() and saved.stat().st_size > 0:
+                    try:
+                        rows, _, _ = read_rows(saved)
+                    except Exception:  # still being written
+                        continue
+                    if rows.get("field/robots/1/pose") == 10:
+                        break
+        finally:
+            os.killpg(client.pid, signal.SIGKILL)
+            client.wait(timeout=5)
+        assert rows.get("field/robots/1/pose") == 10, rows
     finally:
         h.close()
     assert h.process.poll() is not None
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", g)) != 0          # the server is gone
