@@ -7,7 +7,9 @@ points, on purpose (tests/test_ukf.py runs the same problems through both):
   takes the unscented transform and adds ``Q``.
 * ``update(z, R=None, **hx_args)`` draws the sigma points afresh from the predicted mean and
   covariance (filterpy 2.0 does the same, at the end of ``predict()``), maps them with
-  ``hx`` and applies the Kalman update ``x += K y``, ``P -= K S K^T``.
+  ``hx`` and applies the Kalman update ``x += K y``, ``P -= K S K^T``. (Two updates without a
+  predict in between: filterpy reuses the stale points of the last predict, we draw them from
+  the current x, P; for the usual predict/update alternation the two are identical.)
 
 Differences from filterpy:
 

@@ -20,6 +20,7 @@ from replay.replayer import Replayer
 
 MOVING_MM_S = 50.0   # truth: the ball is moving when its speed exceeds this (issue 7)
 STILL_FRAMES = 15    # "still" = true speed <= 50 mm/s for at least this many frames (0.5 s)
+UNSTABLE = ("fallen", "getup", "dive_left", "dive_right")  # the robot is down: camera unusable
 
 
 def series(path: str, cfg, robot: int = 1, peers: Sequence[Callable] = ()) -> dict[str, np.ndarray]:
@@ -43,12 +44,13 @@ def series(path: str, cfg, robot: int = 1, peers: Sequence[Callable] = ()) -> di
         rows.append([tick.time_ns * 1e-9, float(est.valid), float(est.mode == "moving"), est.x_mm, est.y_mm,
                      est.vx_mm_s, est.vy_mm_s, cov[0][0], cov[0][1], cov[1][1], mv[2], mv[3],
                      tx, ty, tvx, tvy, math.hypot(tb.vx_mm_s, tb.vy_mm_s), float(est.frames_since_seen),
-                     zx, zy, rxx, rxy, ryy, float(stance in ("sit", "squat")), float(est.weight)])
+                     zx, zy, rxx, rxy, ryy, float(stance in ("sit", "squat")), float(est.weight),
+                     float(stance in UNSTABLE)])
         for i, peer in enumerate(peers):
             out = peer(tick)
             peer_rows[i].append(list(out) if out is not None else [math.nan] * 7)
     names = ("t", "valid", "moving", "x", "y", "vx", "vy", "pxx", "pxy", "pyy", "mvx", "mvy",
-             "tx", "ty", "tvx", "tvy", "tspeed", "fss", "zx", "zy", "rxx", "rxy", "ryy", "low", "w")
+             "tx", "ty", "tvx", "tvy", "tspeed", "fss", "zx", "zy", "rxx", "rxy", "ryy", "low", "w", "unstable")
     a = np.array(rows, dtype=float).reshape(-1, len(names))
     out = {n: a[:, i] for i, n in enumerate(names)}
     for i, pr in enumerate(peer_rows):

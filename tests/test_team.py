@@ -102,14 +102,18 @@ def test_property_variance_positive_and_mean_inside_contributors(packets, own_in
     own = est(own_in[0], own_in[1], var=own_in[2], valid=own_in[3])
     rx = [pkt(s, x, y, v, sent_ns=10 * S - age) for s, x, y, v, age in packets]
     tick = tk(rx=rx, p=pose(*pose_var))
-    _, tb = team_step(None, tick, own, CFG)
+    state, tb = team_step(None, tick, own, CFG)
     assert type(tb.var_mm2) is float and math.isfinite(tb.var_mm2) and tb.var_mm2 > 0.0
     assert math.isfinite(tb.x_mm) and math.isfinite(tb.y_mm)
     assert tb.valid == bool(tb.contributors) and tb.contributors == sorted(set(tb.contributors))
     if tb.valid:
-        xs = [p.ball_x_mm for p in rx if p.sender in tb.contributors and p.sender != 1]
+        xs = [p.ball_x_mm for p in state.packets if p.sender in tb.contributors]
         if 1 in tb.contributors:
             xs.append(own.field_x_mm)
         assert min(xs) - 1e-6 * (1 + abs(min(xs))) <= tb.x_mm <= max(xs) + 1e-6 * (1 + abs(max(xs)))
+        assert tb.var_mm2 < CFG.team_invalid_var_mm2                        # below the 'no ball' value
+        for p in state.packets:                                            # fusing never adds doubt
+            if p.sender in tb.contributors:
+                assert tb.var_mm2 <= max(p.ball_var_mm2, CFG.team_min_var_mm2) + CFG.team_age_var_mm2_s * 3.0
     pk = team_packet(tick, own, CFG)
     assert pk.ball_var_mm2 > 0.0 and math.isfinite(pk.ball_var_mm2 + pk.ball_x_mm + pk.ball_y_mm)
