@@ -60,10 +60,10 @@ def run_demo(args) -> int:
     tty = sys.stderr.isatty()
     report: dict = {}
     pen = run_scenario("penalty", seed=args.seed, out=out / "penalty.mcap", progress=tty, shots=PENALTY_SHOTS)
-    print(f"penalty: {pen.summary_line()}")
+    print(pen.summary_line())
     report["penalty"] = {"sim": pen.to_dict(), **_replay(out / "penalty.mcap", out, "penalty", video=True)}
     match = run_scenario("match", seed=args.seed, out=out / "match.mcap", progress=tty, minutes=MATCH_MINUTES)
-    print(f"match: {match.summary_line()}")
+    print(match.summary_line())
     report["match"] = {"sim": match.to_dict(), **_replay(out / "match.mcap", out, "match", video=False)}
     report["seconds"] = round(time.perf_counter() - t0, 2)
     (out / "summary.json").write_text(json.dumps(report, indent=1, sort_keys=True, default=str))
@@ -71,6 +71,7 @@ def run_demo(args) -> int:
         r = report[name]
         rs = r["replay"]
         rmse = f"{rs['ball_rmse_mm']:.0f} mm" if rs["ball_rmse_mm"] is not None else "n/a"
+        rmse += " (robot frame, ball seen in the last 10 frames)"
         acts = ", ".join(f"{k} {v}" for k, v in sorted(rs["actions"].items(), key=lambda kv: -kv[1]))
         print(f"{name}: {rs['ticks']} ticks replayed, replay exact: {r['check_ok']}, "
               f"ball RMSE vs truth {rmse}; goalie actions: {acts}")

@@ -12,6 +12,21 @@ from replay.frames import TickResult
 from replay.log import summary_counts
 
 
+RECENT_FRAMES = 10  # the ball error counts ticks whose ball was seen this recently
+
+
+def rel_error_mm(res: TickResult) -> Optional[float]:
+    """Distance between the robot-relative ball estimate and the true ball in the robot's
+    true frame (so localisation error does not count), or None without truth."""
+    tb, tr = res.truth_ball, res.truth_robots.get(res.robot)
+    if tb is None or tr is None:
+        return None
+    dx, dy = tb.x_mm - tr.x_mm, tb.y_mm - tr.y_mm
+    c, s = math.cos(tr.theta_rad), math.sin(tr.theta_rad)
+    b = res.outputs.ball
+    return math.hypot(b.x_mm - (c * dx + s * dy), b.y_mm - (-s * dx + c * dy))
+
+
 @dataclass
 class ReplaySummary:
     ticks: int = 0
@@ -30,9 +45,9 @@ class ReplaySummary:
         ball = res.outputs.ball
         if ball.valid:
             self.modes[ball.mode] += 1
-            if res.truth_ball is not None:
-                self.sq_err_mm2 += (ball.field_x_mm - res.truth_ball.x_mm) ** 2 + \
-                                   (ball.field_y_mm - res.truth_ball.y_mm) ** 2
+            err = rel_error_mm(res)
+            if err is not None and ball.frames_since_seen <= RECENT_FRAMES:
+                self.sq_err_mm2 += err * err
                 self.err_n += 1
         d = res.outputs.decision
         if d is not None:
@@ -53,7 +68,8 @@ class ReplaySummary:
                 "modes": dict(self.modes), "ball_rmse_mm": self.rmse_mm}
 
     def line(self) -> str:
-        rmse = f", ball RMSE {self.rmse_mm:.0f} mm vs truth" if self.rmse_mm is not None else ""
+        rmse = (f", ball RMSE {self.rmse_mm:.0f} mm vs truth (robot frame, over {self.err_n} ticks with "
+                f"the ball seen in the last {RECENT_FRAMES} frames)") if self.rmse_mm is not None else ""
         acts = ", ".join(f"{k} {v}" for k, v in self.actions.most_common(6))
         return (f"replayed {self.ticks} ticks of robots {sorted(self.robots)}; "
                 f"{self.decision_changes} decision changes ({acts}){rmse}")

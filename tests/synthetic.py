@@ -1,8 +1,8 @@
 """Synthetic TickResults for the sink tests: two robots (1 = goalie, 2 = striker) and a
 ball rolling towards our goal, with made-up but plausible estimates and decisions.
 
-It does not need filters/ or behaviour/: if ``replay.frames`` (which imports the pipeline)
-cannot be imported yet, stand-ins with the same attribute names are used.
+The records are made up directly (no filters or behaviour run), so a sink test does not
+depend on what the pipeline computes.
 """
 
 from __future__ import annotations
@@ -14,41 +14,8 @@ from typing import Optional
 from replay import records as r
 from replay.tick import Tick
 
-try:  # the real types, once filters/ and behaviour/ exist
-    from replay.frames import TickResult
-    from replay.pipeline import Outputs
-    REAL_TYPES = True
-except ImportError:  # pragma: no cover - depends on the other packages' progress
-    REAL_TYPES = False
-
-    @dataclass(frozen=True)
-    class Outputs:  # type: ignore[no-redef]
-        ball: r.BallEstimate
-        team_ball: r.TeamBall
-        packet: r.TeamPacket
-        decision: Optional[r.GoalieDecision] = None
-
-    @dataclass(frozen=True)
-    class TickResult:  # type: ignore[no-redef]
-        tick: Tick
-        outputs: Outputs
-        logged_ball: Optional[r.BallEstimate] = None
-        logged_team_ball: Optional[r.TeamBall] = None
-        logged_decision: Optional[r.GoalieDecision] = None
-        truth_ball: Optional[r.TruthBall] = None
-        truth_robots: dict = field(default_factory=dict)
-
-        @property
-        def robot(self) -> int:
-            return self.tick.robot
-
-        @property
-        def frame(self) -> int:
-            return self.tick.frame
-
-        @property
-        def time_ns(self) -> int:
-            return self.tick.time_ns
+from replay.frames import TickResult
+from replay.pipeline import Outputs
 
 
 POSES = {1: (-2800.0, 0.0, 0.0), 2: (300.0, 600.0, math.pi * 0.9)}

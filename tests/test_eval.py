@@ -1,0 +1,161 @@
+"""offnao eval: JSON shapes, counts that add up, identical results on every executor, reports."""
+
+import json
+import re
+
+import pytest
+
+pytest.importorskip("behaviour.goalie")
+
+from offnao.cli import main
+from offnao.eval_exec import EvalOptions, trial_seed
+from offnao.evaluate import public, run_experiment, table
+
+
+def _cli_json(capsys, *argv):
+    assert main(["eval", *argv, "--json"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1, "exactly one JSON object on stdout"
+    return json.loads(out)
+
+
+def _same(a, b):
+    a, b = public(a), public(b)
+    a.pop("wall_seconds", None)
+    b.pop("wall_seconds", None)
+    return a == b
+
+
+@pytest.fixture(scope="module")
+def penalty3():
+    return run_experiment("penalty", EvalOptions(seed=2, shots=3))
+
+
+def test_trial_seed_is_stable_and_distinct():
+    assert trial_seed(2, 0) == trial_seed(2, 0)
+    assert len({trial_seed(2, k) for k in range(100)}) == 100
+    assert trial_seed(2, 1) != trial_seed(3, 1)
+
+
+def test_penalty_json(capsys):
+    d = _cli_json(capsys, "penalty", "--shots", "3", "--seed", "2")
+    assert isinstance(d["shots"], int) and isinstance(d["saved"], int)
+    assert d["shots"] == 3 and 0 <= d["saved"] <= 3
+    assert set(d["by_direction"]) == {"left", "centre", "right"}
+    assert sum(v["kicks"] for v in d["by_direction"].values()) == d["shots"]
+    assert sum(v["saved"] for v in d["by_direction"].values()) == d["saved"]
+    for v in d["by_direction"].values():
+        assert v["dives"] + v["squats"] <= v["kicks"]
+    assert len(d["trials"]) == 3 and all(t["kicked"] for t in d["trials"])
+
+
+def test_penalty_table_has_report_row(penalty3):
+    text = table("penalty", penalty3)
+    assert re.search(r"Left\s+\d+\s+\d+\s+\d+\s+\d+\s+\|\s+18\s+18\s+0\s+18", text)
+    assert re.search(r"Right\s+\d+\s+\d+\s+\d+\s+\d+\s+\|\s+20\s+20\s+0\s+19", text)
+    assert "39 of 40" in text
+
+
+def test_trial_outcome_does_not_depend_on_n(penalty3):
+    d2 = run_experiment("penalty", EvalOptions(seed=2, shots=2))
+    assert d2["trials"] == penalty3["trials"][:2]
+
+
+def test_workers_give_identical_results(penalty3):
+    d = run_experiment("penalty", EvalOptions(seed=2, shots=3, workers=2))
+    assert _same(d, penalty3)
+
+
+def test_dask_local_cluster_identical(penalty3):
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] not installed")
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        d = run_experiment("penalty", EvalOptions(seed=2, shots=3, dask=client))
+    assert _same(d, penalty3)
+
+
+def test_patrol_json_categories_sum(capsys):
+    d = _cli_json(capsys, "patrol", "--trials", "3", "--seed", "2", "--workers", "2")
+    keys = ("correct", "out_of_position", "incorrect_heading", "incorrect_both")
+    assert all(isinstance(d[k], int) for k in keys)
+    assert sum(d[k] for k in keys) == d["trials"] == 3
+    assert d["report"]["correct"] == 27 and d["report"]["trials"] == 36
+
+
+def test_squat_variants(capsys):
+    d = _cli_json(capsys, "squat", "--seed", "2")
+    for v in ("foot_forward", "naive"):
+        c = d["variants"][v]
+        assert c["tests"] == 33
+        assert c["held"] + c["shot_forward"] + c["neither"] == 33
+    assert d["coverage"]["squat"]["width_mm"] == 340.0
+    assert d["coverage"]["sit"]["width_mm"] == 200.0
+    assert d["coverage"]["goal_width_mm"] == 1400.0
+
+
+def test_teamball(capsys):
+    d = _cli_json(capsys, "teamball", "--runs", "1", "--seconds", "5", "--seed", "2")
+    w = d["with_team_ball"]["head_bearing"]
+    assert d["frames"] == 150 and 0.0 <= w["within_10deg_pct"] <= 100.0
+    assert d["without_team_ball"]["estimate_bearing"]["frames_with_estimate"] == 0  # R2 is blind
+
+
+@pytest.fixture(scope="module")
+def small_modes():
+    return run_experiment("modes", EvalOptions(seed=2, logs=1))
+
+
+@pytest.fixture(scope="module")
+def small_filters():
+    return run_experiment("filters", EvalOptions(seed=2, logs=1))
+
+
+def test_modes_shape(small_modes):
+    d = small_modes
+    for key in ("no_bias", "bias"):
+        for preset in ("seed", "physical"):
+            m = d["stance_bias"][key][preset]
+            assert 0.0 <= m["accuracy_pct"] <= 100.0
+            k = m["kick_delay_ms"]
+            assert k["detected"] + k["missed"] == k["kicks"] >= 1  # the penalty log has a kick
+            assert isinstance(m["flicker"], int)
+    assert d["thresholds"]["seed"] == pytest.approx(3.5e-3)
+
+
+def test_filters_rmse(small_filters):
+    d = small_filters
+    expected = {"raw", "seed", "physical"} | ({"filterpy"} if "reference" in d["filterpy"] else set())
+    assert set(d["rmse_mm"]) == expected
+    assert all(v > 0 for v in d["rmse_mm"].values())
+    assert d["rmse_mm"]["physical"] < d["rmse_mm"]["raw"]  # a filter beats raw detections upright
+    assert len(set(d["samples"].values())) == 1  # the same frames for every estimator
+
+
+def test_report_files(tmp_path, penalty3, small_modes, small_filters):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    from offnao.report import write_report
+    patrol = run_experiment("patrol", EvalOptions(seed=2, trials=2))
+    paths = write_report({"penalty": penalty3, "patrol": patrol, "modes": small_modes,
+                          "filters": small_filters}, tmp_path)
+    md, html = (tmp_path / "report.md").read_text(), (tmp_path / "report.html").read_text()
+    for png in ("error_over_time.png", "mode_timeline.png", "goalie_positions.png", "save_map.png"):
+        assert png in paths
+        img = plt.imread(tmp_path / png)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+        assert png in md and png in html
+    assert "18" in md and "<pre>" in html
+
+
+def test_sweep_penalty(capsys):
+    d = _cli_json(capsys, "sweep", "--experiment", "penalty", "--shots", "2", "--seed", "2",
+                  "--set", "behaviour.penalty_confirm_frames=3,7")
+    assert [r["setting"] for r in d["rows"]] == ["behaviour.penalty_confirm_frames=3",
+                                                 "behaviour.penalty_confirm_frames=7"]
+    assert all(r["shots"] == 2 for r in d["rows"])
+
+
+def test_user_errors_exit_2(capsys):
+    assert main(["eval", "penalty", "--shots", "1", "--set", "filters.nope=1"]) == 2
+    assert main(["eval", "penalty", "--report", "x"]) == 2
+    assert main(["eval", "penalty", "--shots", "0"]) == 2
+    assert "error" in capsys.readouterr().err
