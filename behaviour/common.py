@@ -83,7 +83,11 @@ class View:
             self.rx, self.ry = float(ball.x_mm), float(ball.y_mm)
             self.fx, self.fy = float(ball.field_x_mm), float(ball.field_y_mm)
             self.vx, self.vy = float(ball.vx_mm_s), float(ball.vy_mm_s)
-        elif team.valid and math.isfinite(team.x_mm) and math.isfinite(team.y_mm):
+        elif (team.valid and math.isfinite(team.x_mm) and math.isfinite(team.y_mm)
+              and any(c != tick.robot for c in team.contributors)):
+            # The team ball fuses the own estimate too (§3.2.5): with no teammate in it, it is
+            # just the own ball we have already called lost, and following it would never
+            # start the §4.1.1 search (the goalie stared at a stale spot for good).
             self.source = "team"
             self.fx, self.fy = float(team.x_mm), float(team.y_mm)
             self.rx, self.ry = to_robot(self.fx - self.px, self.fy - self.py, self.pth)
@@ -110,10 +114,16 @@ def pick_camera(cfg: BehaviourConfig, m: GoalieMemory, v: View) -> str:
 
 
 def track_head(cfg: BehaviourConfig, v: View, camera: str) -> HeadCommand:
-    """Own ball: `track` (yaw given as a hint). Team ball: `fixed` at its bearing and distance."""
+    """Own ball: `track` (yaw given as a hint). Team ball: `fixed` at its bearing and distance.
+
+    Head pitch is the Nao HeadPitch joint angle: positive = looking down. The ray to the
+    ball is `atan2(head height, distance)` below the horizontal; the chosen camera already
+    looks its tilt below the head's axis, so the joint angle is the ray minus that tilt
+    (without it the bottom camera looked 40 deg too low and never saw a team ball)."""
     yaw = clamp_yaw(v.bearing)
     if v.source == "team":
-        pitch = math.atan2(cfg.head_height_mm, max(v.dist, 1.0))
+        tilt = cfg.bottom_camera_tilt_rad if camera == "bottom" else cfg.top_camera_tilt_rad
+        pitch = math.atan2(cfg.head_height_mm, max(v.dist, 1.0)) - tilt
         return HeadCommand(mode="fixed", camera=camera, yaw_rad=float(yaw), pitch_rad=float(pitch))
     return HeadCommand(mode="track", camera=camera, yaw_rad=float(yaw))
 

@@ -108,10 +108,13 @@ class BehaviourConfig:
     penalty_dive_distance_mm: float = 1400.0  # §4.3 same rule as §4.1.4
     penalty_squat_distance_mm: float = 1000.0  # §4.3 same rule as §4.1.4
     penalty_min_speed_mm_s: float = 0.0    # §4.3 (ours): ignore slower "moving" balls (false kicks)
-    penalty_scan_pitch_rad: float = -0.44  # §4.3: scan with a higher pitch to see the penalty spot
+    penalty_scan_pitch_rad: float = -0.44  # §4.3: scan with a higher pitch to see the penalty spot (Nao: + = down)
+    penalty_lost_frames: int = 15          # §4.3 (ours): back to the scan after 0.5 s unseen (not 2 s)
 
     # ------------------------------------------------------------ head (§4.1.1)
     head_height_mm: float = 480.0          # §4.1.1 (ours): for the pitch hint when pointing at a team ball
+    top_camera_tilt_rad: float = 0.021     # §4.1.1 (ours): Nao top camera 1.2 deg below the head axis
+    bottom_camera_tilt_rad: float = 0.693  # §4.3 (ours): Nao bottom camera 39.7 deg below (pitch = ray - tilt)
 
     def __post_init__(self) -> None:
         if self.intercept_frame not in ("robot", "field"):

@@ -309,7 +309,10 @@ class _Step:
         elif d < 0 and h <= -amp + cfg.find_osc_tolerance_rad:
             d = 1
         upd["osc_dir"] = d
-        turn = wrap(d * amp - h)
+        # Not wrapped: h is in (-pi, pi], so d * amp - h turns through the front of the field.
+        # (Wrapped, a goalie facing its own goal at -144 deg "turned left towards +60" by
+        # turning 156 deg right, through the back; within +-amp both agree, |turn| <= 2 amp.)
+        turn = d * amp - wrap(h)
         return self.out("find_ball", "walk",
                         f"{lead}: head scans done ({el:.1f} s); oscillate by own heading {math.degrees(h):.0f} deg: "
                         f"turn {'left' if d > 0 else 'right'} towards {math.degrees(d * amp):+.0f} deg", head,

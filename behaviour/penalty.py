@@ -24,7 +24,12 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
         mem = replace(m, state="penalty", posture=posture, posture_since_ns=since, **upd)
         return mem, decision(tick, "penalty", action, reason + extra, head, **kw)
 
-    head = (track_head(cfg, v, "bottom") if v.source == "own"
+    # The ball sits on the spot in plain view: if the head points at the estimate and the
+    # ball has not been seen for penalty_lost_frames, the estimate is wrong (a false
+    # positive, or the previous shot's ball) and staring at it for the normal 2 s
+    # (ball_lost_frames) can miss the whole shot: scan again.
+    own = v.source == "own" and v.frames_unseen <= cfg.penalty_lost_frames
+    head = (track_head(cfg, v, "bottom") if own
             else HeadCommand(mode="scan", camera="bottom", pitch_rad=float(cfg.penalty_scan_pitch_rad)))
 
     g = tick.game
@@ -43,7 +48,7 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
         return out("stand", f"penalty shoot-out, game {g.state}: wait at the placed spot", head)
     if v.stance in NOT_READY:
         return out("none", f"penalty: stance {v.stance}: not ready, keep", head)
-    if v.source != "own":
+    if not own:
         upd.update(confirm_action=None, confirm_count=0)
         return out("sit", f"penalty: ball not seen ({v.frames_unseen} frames): bottom-camera scan, "
                    f"pitch {cfg.penalty_scan_pitch_rad:g} rad; stay at the placed spot", head)

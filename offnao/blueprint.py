@@ -61,11 +61,15 @@ def default_blueprint(robots: Iterable[int], *, field: FieldGeometry = SPL2011,
         states = rrb.TimeSeriesView(origin="/states", name="States")
     tabs = [robot_tab(r, roles.get(r)) for r in order]
     right_top = rrb.Tabs(*tabs, active_tab=0) if tabs else rrb.TimeSeriesView(origin="/plots", name="Plots")
-    left = rrb.Vertical(field_view, decision, row_shares=[4, 1]) if decision else field_view
+    left = rrb.Vertical(field_view, decision, row_shares=[3, 1]) if decision else field_view
     right = rrb.Vertical(right_top, states, rrb.TextLogView(origin="/log", name="Decisions"),
-                         row_shares=[3, 1.2, 1.2])
+                         row_shares=[3, 1.6, 1.0])  # room for four state lanes
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[3, 2]),
         rrb.TimePanel(timeline=timeline, expanded=True),
+        # the views get the width: the blueprint tree and the selection panel start
+        # collapsed (the buttons at the top right open them)
+        rrb.BlueprintPanel(expanded=False),
+        rrb.SelectionPanel(expanded=False),
         collapse_panels=False,
     )

@@ -11,6 +11,10 @@ def run_info(args) -> int:
     d = log_info(args.log)
     if args.json:
         print(json.dumps(d, sort_keys=True))
+        # stdout stays one JSON object; a person still sees each warning once, on stderr
+        from .cli import warn
+        for line in d["warnings"]:
+            warn(line)
     else:
-        print(format_info(d))
+        print(format_info(d))  # the report's "warning:" lines carry them
     return 0

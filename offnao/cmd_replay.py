@@ -94,8 +94,11 @@ def _sinks(args, rp: Replayer, results: list) -> list[str]:
             s = render.write_rrd(results, args.rrd, recording_name=args.log)
             lines.append(f"wrote {args.rrd} ({s})")
         if args.spawn or args.serve:
-            url = render.stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
-                                recording_name=args.log)
+            try:
+                url = render.stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
+                                    recording_name=args.log)
+            except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
+                raise UserError(str(e)) from None
             if args.serve:
                 lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)")
                 _print_now(lines)
@@ -115,7 +118,17 @@ def _print_now(lines: list[str]) -> None:
 
 
 def _wait_forever() -> None:
+    """Serve until Ctrl-C, SIGTERM or SIGHUP. The `rerun` server runs in its own process
+    group and is stopped at interpreter exit (atexit), which a default SIGTERM would skip,
+    leaving it running; so SIGTERM and SIGHUP end the wait like Ctrl-C."""
+    import signal
     import time
+
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _stop)
     try:
         while True:
             time.sleep(3600)

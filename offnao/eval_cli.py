@@ -14,8 +14,8 @@ def add_eval_parser(sub, config_args) -> None:
     p.add_argument("--trials", type=int, default=36, help="patrol: trials (default 36)")
     p.add_argument("--runs", type=int, default=3, help="teamball: runs (default 3)")
     p.add_argument("--seconds", type=float, default=20.0, help="teamball: seconds per run (default 20)")
-    p.add_argument("--logs", type=int, default=4,
-                   help="modes/filters: penalty shots and patrol trials simulated (each, default 4)")
+    p.add_argument("--logs", type=int, default=6,
+                   help="modes/filters: penalty shots and patrol trials simulated (each, default 6)")
     p.add_argument("--chain", action="store_true",
                    help="penalty/patrol: all shots in one sim2d run (state carried over; no parallelism)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -103,7 +103,7 @@ class EvalOptions:
     def __init__(self, *, seed: int = 0, workers: int = 1, dask: Any = None, preset: str = "physical",
                  pipeline=None, overrides: Sequence[str] = (), progress: bool = False,
                  chain: bool = False, keep_logs: Optional[str] = None, shots: int = 40,
-                 trials: int = 36, seconds: float = 20.0, runs: int = 3, logs: int = 4) -> None:
+                 trials: int = 36, seconds: float = 20.0, runs: int = 3, logs: int = 6) -> None:
         self.seed, self.workers, self.dask = seed, workers, dask
         self.preset, self.pipeline, self.overrides = preset, pipeline, tuple(overrides)
         self.progress, self.chain, self.keep_logs = progress, chain, keep_logs

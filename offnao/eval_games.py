@@ -11,7 +11,6 @@ N in one run, seed ``seed``, state carried over, one process).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from replay.field import SPL2011
@@ -119,7 +118,7 @@ def penalty_table(d: dict) -> str:
     w = (14, 6, 6, 7, 6, 3, 6, 6, 7, 6)
     lines = [f"Table 5.1 re-staged: penalty goalie, {d['shots']} shots, seed {d['seed']} "
              f"(trial unit: {d['trial_unit']})",
-             _row(("", "ours", "", "", "", "", "report", "", "", ""), w),
+             " " * 16 + "-" * 10 + " ours " + "-" * 12 + "     " + "-" * 9 + " report " + "-" * 11,
              _row(("Kick direction", "Kicks", "Dives", "Squats", "Saved", "|", "Kicks", "Dives", "Squats", "Saved"), w)]
     for k in DIRECTIONS:
         o, rep = d["by_direction"][k], d["report"]["by_direction"][k]
@@ -132,7 +131,6 @@ def penalty_table(d: dict) -> str:
 
 
 def patrol_table(d: dict) -> str:
-    w = (26, 6, 7)
     names = {"correct": "Correct", "out_of_position": "Out of position", "incorrect_heading": "Incorrect heading",
              "incorrect_both": "Incorrect position & heading"}
     lines = [f"Table 5.2 re-staged: goalie patrol, {d['trials']} trials, seed {d['seed']} "
@@ -141,14 +139,4 @@ def patrol_table(d: dict) -> str:
         lines.append(_row((names[c], d[c], d["report"][c]), (28, 6, 7)))
     lines.append(_row(("Total", d["trials"], d["report"]["trials"]), (28, 6, 7)))
     lines.append(f"correct {d['correct']} of {d['trials']} (report: 27 of 36)")
-    del w
     return "\n".join(lines)
-
-
-def strip(d: dict) -> dict:
-    """The JSON view (everything is plain data already)."""
-    return d
-
-
-def hit_rate(d: dict) -> float:
-    return d["saved"] / d["shots"] if d["shots"] else math.nan

@@ -60,6 +60,7 @@ def metrics(s: dict[str, np.ndarray]) -> dict[str, Any]:
     up = np.concatenate(([False], est_moving[1:] & ~est_moving[:-1])) & still
     seen_recently = s["fss"] <= 5
     v = np.hypot(s["mvx"], s["mvy"])[still & seen_recently]
+    vo = np.hypot(s["vx"], s["vy"])[still & seen_recently]
     low = s["low"] > 0
     return {"frames": n, "correct": correct,
             "moving_frames": int((valid & truth_moving).sum()),
@@ -68,7 +69,7 @@ def metrics(s: dict[str, np.ndarray]) -> dict[str, Any]:
             "delays_ms": delays, "kicks": int(onsets.size), "missed": missed,
             "flicker": int(up.sum()), "switches_still": int(sw.sum()),
             "flicker_low_stance": int((up & low).sum()),
-            "still_speed": [round(float(x), 1) for x in v]}
+            "still_speed": [round(float(x), 1) for x in v], "still_out_speed": [round(float(x), 1) for x in vo]}
 
 
 def modes_unit(spec: dict) -> dict:
@@ -98,6 +99,7 @@ def combine(parts: list[dict]) -> dict[str, Any]:
         tot[k] = sum(p[k] for p in parts)
     delays = [d for p in parts for d in p["delays_ms"]]
     speeds = [v for p in parts for v in p["still_speed"]]
+    out_speeds = [v for p in parts for v in p["still_out_speed"]]
     pct = (lambda a, b: round(100.0 * a / b, 1) if b else None)
     return {"accuracy_pct": pct(tot["correct"], tot["frames"]),
             "moving_recall_pct": pct(tot["moving_correct"], tot["moving_frames"]),
@@ -106,7 +108,8 @@ def combine(parts: list[dict]) -> dict[str, Any]:
                               "mean": round(float(np.mean(delays)), 1) if delays else None,
                               "median": percentile(delays, 50)},
             "stationary_velocity_mm_s": {"samples": len(speeds), "rms": round(math.sqrt(float(np.mean(np.square(speeds)))), 1)
-                                         if speeds else None, "p95": percentile(speeds, 95)},
+                                         if speeds else None, "p95": percentile(speeds, 95),
+                                         "output_p95": percentile(out_speeds, 95)},
             "flicker": tot["flicker"], "flicker_low_stance": tot["flicker_low_stance"],
             "switches_while_still": tot["switches_still"],
             "still_minutes": round(tot["still_frames"] / 1800.0, 2),
@@ -153,15 +156,16 @@ def modes_table(d: dict) -> str:
     lines = [f"§3.2.2/§6.1 mode classification vs truth (moving > {d['truth_moving_above_mm_s']:.0f} mm/s), "
              f"{d['logs']['penalty']} penalty + {d['logs']['patrol']} patrol logs, seed {d['seed']}",
              f"{'stance bias':12}{'preset':10}{'acc %':>7}{'mov %':>7}{'still %':>8}{'delay ms':>9}{'missed':>7}"
-             f"{'|v| rms':>8}{'|v| p95':>8}{'flicker':>8}{'/min':>6}"]
+             f"{'|v| rms':>8}{'|v| p95':>8}{'out p95':>8}{'flicker':>8}{'/min':>6}"]
     for key in ("no_bias", "bias"):
         for c, m in d["stance_bias"][key].items():
             k, v = m["kick_delay_ms"], m["stationary_velocity_mm_s"]
             f = lambda x: "n/a" if x is None else f"{x:g}"  # noqa: E731
             lines.append(f"{('on' if key == 'bias' else 'off'):12}{c:10}{f(m['accuracy_pct']):>7}"
                          f"{f(m['moving_recall_pct']):>7}{f(m['still_recall_pct']):>8}{f(k['median']):>9}"
-                         f"{k['missed']:>4}/{k['kicks']:<2}{f(v['rms']):>8}{f(v['p95']):>8}{m['flicker']:>8}"
+                         f"{k['missed']:>4}/{k['kicks']:<2}{f(v['rms']):>8}{f(v['p95']):>8}{f(v['output_p95']):>8}{m['flicker']:>8}"
                          f"{f(m['flicker_per_min']):>6}")
+    lines.append("|v|: the moving mode's speed while the true ball is still; out p95: the output estimate's")
     lines.append("report: stationary-ball velocity fluctuates about +-30 mm/s (§3.2.2, threshold 3.5e-3); "
                  "modes fluctuate when the goalie changes stance height (§6.1)")
     return "\n".join(lines)

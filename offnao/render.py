@@ -356,18 +356,44 @@ def _wait_port(host: str, port: int, timeout: float) -> bool:
     return False
 
 
-def serve_process(bind: str = "127.0.0.1", grpc_port: int = 9876, web_port: int = 9090,
+def _port_free(host: str, port: int) -> bool:
+    """Whether nothing listens on host:port (a listener there makes bind fail even with
+    SO_REUSEADDR; sockets left in TIME_WAIT do not)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+        return True
+
+
+def _any_free_port(host: str) -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def serve_process(bind: str = "127.0.0.1", grpc_port: Optional[int] = 9876, web_port: int = 9090,
                   timeout: float = 15.0) -> tuple[subprocess.Popen, str, str]:
     """Start `rerun --serve-web --bind BIND`: a gRPC proxy and the web viewer, both bound
     to BIND (the in-process rr.serve_web_viewer of 0.41 always binds 0.0.0.0). Returns the
-    process, the gRPC URL to log to and the browser URL."""
+    process, the gRPC URL to log to and the browser URL. `grpc_port=None`: 9876, or a free
+    port when 9876 is taken. A taken port is an error up front: waiting for the port to
+    answer would otherwise succeed against whatever already listens there (another viewer
+    would receive the recording while our server exits unnoticed)."""
+    if grpc_port is None:
+        grpc_port = 9876 if _port_free(bind, 9876) else _any_free_port(bind)
+    for what, port in (("web viewer", web_port), ("gRPC", grpc_port)):
+        if not _port_free(bind, port):
+            raise RuntimeError(f"cannot serve: {bind}:{port} ({what} port) is already in use")
     proc = subprocess.Popen(
         [_rerun_exe(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
          "--web-viewer-port", str(web_port)],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         start_new_session=True)
     ok = _wait_port(bind, grpc_port, timeout) and _wait_port(bind, web_port, timeout)
-    if not ok:
+    if not ok or proc.poll() is not None:
         _stop(proc)
         raise RuntimeError(f"rerun --serve-web did not start on {bind}:{grpc_port}/{web_port}")
     atexit.register(_stop, proc)
@@ -380,7 +406,7 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
            field: FieldGeometry = SPL2011, application_id: str = "offnao",
            recording_name: Optional[str] = None, robots: Optional[Iterable[int]] = None,
            threshold: Optional[float] = None, config: Any = None, bind: str = "127.0.0.1",
-           grpc_port: int = 9876, web_port: Optional[int] = None, port: Optional[int] = None,
+           grpc_port: Optional[int] = None, web_port: Optional[int] = None, port: Optional[int] = None,
            connect: Optional[str] = None, flush_every: int = 512) -> StreamHandle:
     """Send `results` to a live viewer as they come (flushing every `flush_every` ticks).
 
@@ -391,12 +417,15 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     connect: stream to an existing viewer/proxy at this rerun+http:// URL instead.
     port: the web viewer's HTTP port when serving (default 9090), else the native
           viewer's gRPC port (default `grpc_port`). `web_port` overrides it for serving.
+    grpc_port: the gRPC port (default 9876; when serving, a free one if 9876 is taken).
     Returns the URL (a str, see StreamHandle).
     """
     if web_port is None:
         web_port = port if (serve and port is not None) else 9090
     if port is not None and not serve:
         grpc_port = port
+    if grpc_port is None and not serve:
+        grpc_port = 9876
     robot_list, roles, results = _peek(results, robots)
     bp = default_blueprint(robot_list, field=field, roles=roles)
     rec = rr.RecordingStream(application_id)

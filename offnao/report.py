@@ -10,7 +10,7 @@ import html
 import math
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 from replay.field import SPL2011
 
@@ -200,7 +200,3 @@ def write_report(results: dict[str, dict], out_dir: str | Path, command: str = "
     paths["html"] = out / "report.html"
     paths["html"].write_text("\n".join(h))
     return paths
-
-
-def summary(results: dict[str, Any]) -> str:
-    return ", ".join(sorted(results))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import heapq
 import io
 import os
+import re
 import struct
 from dataclasses import dataclass, field
 from typing import IO, Callable, Iterable, Iterator, Optional, Union
@@ -147,7 +148,7 @@ class ReadStats:
             ex = "; ".join(self.invalid_examples[:3])
             out.append(f"{path}: {self.invalid} invalid messages skipped ({ex})")
         if self.null_numbers:
-            out.append(f"{path}: {self.null_numbers} messages had null (NaN?) numbers")
+            out.append(f"{path}: {self.null_numbers} messages had NaN, Infinity or null numbers")
         if self.out_of_order:
             fixed = self.out_of_order - self.non_monotonic
             out.append(f"{path}: {self.out_of_order} messages out of log-time order in the file"
@@ -160,6 +161,7 @@ class ReadStats:
 
 
 _DECODERS: dict[type, msgspec.json.Decoder] = {}
+_NON_JSON_NUMBER = re.compile(rb'[:\[,]\s*-?(?:NaN|Infinity)\s*[,\]}]')
 
 
 def decode(record_type: type[r.Record], data: bytes) -> r.Record:
@@ -236,6 +238,8 @@ class LogReader:
         with open(self.path, "rb") as raw:
             f = _Bounded(raw)
             start, jumped = self._seek_start(f, schemas, channels)
+            if jumped and f.tell() >= f.size:  # every message is before start_ns
+                return
             reader = StreamReader(f, skip_magic=jumped, emit_chunks=False)
             latest = -1
             try:
@@ -372,6 +376,9 @@ class LogReader:
             return LogMessage(record=None, status="invalid", problem=problem, **common)
         except msgspec.DecodeError as e:
             problem = f"{topic}@{msg.log_time}: {e}"
+            if _NON_JSON_NUMBER.search(msg.data):  # a foreign writer's NaN / Infinity
+                self.stats.null_numbers += 1
+                problem += " (NaN or Infinity is not a JSON number)"
             self._invalid(problem)
             return LogMessage(record=None, status="invalid", problem=problem, **common)
         return LogMessage(record=rec, status="ok", **common)

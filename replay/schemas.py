@@ -23,8 +23,9 @@ def schema_dict(record_type: type[r.Record]) -> dict:
     (body,), components = msgspec.json.schema_components([record_type], ref_template="#/$defs/{name}")
     sch = dict(components.get(record_type.__name__, body))
     defs = {k: v for k, v in components.items() if k != record_type.__name__}
-    out = {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": r.schema_name(record_type)}
+    out = {"$schema": "https://json-schema.org/draft/2020-12/schema"}
     out.update(sch)
+    out["title"] = r.schema_name(record_type)  # msgspec's title is the bare class name
     if defs:
         out["$defs"] = defs
     return out

@@ -99,7 +99,8 @@ class OurRobot:
         occluded = sim.world.occluded(own_xy, (bx, by), b.uid) if self.vision_on else False
         det = self.vision.detect(self.rng, rel_x=rel_x, rel_y=rel_y, stance=b.motion.stance,
                                  yaw=self.head.yaw, pitch=self.head.pitch, yaw_rate=self.head.yaw_rate,
-                                 cameras=cameras, occluded=occluded, enabled=self.vision_on)
+                                 cameras=cameras, occluded=occluded, enabled=self.vision_on,
+                                 on_carpet=self._on_carpet)
         vision = r.VisionBall(frame=frame, seen=det.seen, distance_mm=det.distance_mm,
                               heading_rad=det.heading_rad, camera=det.camera)  # type: ignore[arg-type]
         px, py, pth, cov = self.loc.estimate(b.x, b.y, b.theta)
@@ -119,6 +120,13 @@ class OurRobot:
             sim.network.send(self.rng, out.packet, t, mates)
         self.control.act(self, tick, out, t)
         return tick, out
+
+    def _on_carpet(self, rel_x: float, rel_y: float) -> bool:
+        """A robot-frame point is on the carpet (the field lines plus the border)."""
+        b, f = self.body, self.sim.world.field
+        c, s = math.cos(b.theta), math.sin(b.theta)
+        wx, wy = b.x + c * rel_x - s * rel_y, b.y + s * rel_x + c * rel_y
+        return abs(wx) <= f.length_mm / 2 + f.border_mm and abs(wy) <= f.width_mm / 2 + f.border_mm
 
     # ---------------------------------------------------------------- head
     def drive_head(self, t: float, dt: float) -> None:
@@ -164,7 +172,13 @@ class OurRobot:
 
 
 class GoalieControl:
-    """The closed loop: the decision's action, walk and head drive the body."""
+    """The closed loop: the decision's action, walk and head drive the body.
+
+    The motion engine's fall manager (as on the Nao, §4.2.3: the get-up routine is
+    triggered by the motion once the robot lies flat): a robot lying after a dive gets up
+    by itself unless the decision holds the dive (the §4.3 penalty goalie repeats its dive
+    action to stay down). Behaviour answers a lying stance with ``none`` ("not ready,
+    keep"), which must not mean "lie there for good"."""
 
     def act(self, robot: OurRobot, tick, out, t: float) -> None:
         d = out.decision
@@ -172,6 +186,10 @@ class GoalieControl:
             return
         robot.head_cmd = d.head
         m = robot.body.motion
+        if d.action == "none" and m.lying(t):
+            robot.walk.set(None)
+            m.request("stand", t)   # lying: any non-dive request starts the get-up
+            return
         if d.action in ("kick_forward", "kick_side") or d.kick:
             if m.can_walk:
                 robot.kick(d.kick or d.action)

@@ -208,6 +208,10 @@ class Motion:
                 self.kick_due = t + 0.4 * c.t_kick
             return
 
+    def lying(self, t: float) -> bool:
+        """Down after a landed dive (or a fall), no transition running."""
+        return (self.dive_side != 0 or self.settled == "fallen") and not self.busy(t)
+
     @property
     def can_walk(self) -> bool:
         return self.keys is None and self.dive_side == 0 and self.settled == "stand"

@@ -7,7 +7,9 @@ within ``max_range_mm`` and not occluded by another robot (pymunk segment query)
 probability falls linearly from ``p_detect_near`` (up to ``near_range_mm``) to
 ``p_detect_far`` at max range, minus ``blur_miss_per_rad_s`` per rad/s of head yaw speed.
 Noise: sigma_d = 0.05 d + 10 mm, sigma_h = 0.02 rad + 0.03 * |head yaw rate| (blur, §3.2.4).
-Rare false positives (0.3 % of frames) appear at a random place in the top camera's view.
+Rare false positives (0.3 % of frames) appear at a random place in the camera's view, but
+only on the carpet (``on_carpet``): the 2011 vision searched for the ball below the field edge,
+so nothing behind the walls (a goalie facing its own goal) is reported as a ball.
 ``stance_distance_bias`` scales the measured distance as if the kinematics assumed the
 standing camera height (§6.1), by ``1 + 0.3 (h_stand / h - 1)``.
 """
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -77,9 +79,11 @@ class Vision:
 
     def detect(self, rng: np.random.Generator, *, rel_x: float, rel_y: float, stance: str,
                yaw: float, pitch: float, yaw_rate: float, cameras: tuple[str, ...],
-               occluded: bool, enabled: bool = True) -> Detection:
+               occluded: bool, enabled: bool = True,
+               on_carpet: Optional[Callable[[float, float], bool]] = None) -> Detection:
         """One frame's ball reading. Draws a fixed number of variates per call, so one
-        robot's random stream does not depend on what it saw."""
+        robot's random stream does not depend on what it saw. ``on_carpet(rel_x, rel_y)``
+        (robot frame) says whether a point is on the field's carpet (None: everywhere)."""
         c = self.cfg
         u_det, u_fp, u_fpd, u_fph = (float(v) for v in rng.random(4))
         n_d, n_h = rng.standard_normal(2)
@@ -100,8 +104,9 @@ class Vision:
         if u_fp < c.false_positive_rate:
             fcam = cameras[-1]
             half = 0.5 * (c.bottom if fcam == "bottom" else c.top).hfov_rad
-            return Detection(True, 300.0 + 2700.0 * u_fpd, math.remainder(yaw + half * (2 * u_fph - 1), 2 * math.pi),
-                             fcam, True)
+            fd, fh = 300.0 + 2700.0 * u_fpd, math.remainder(yaw + half * (2 * u_fph - 1), 2 * math.pi)
+            if on_carpet is None or on_carpet(fd * math.cos(fh), fd * math.sin(fh)):
+                return Detection(True, fd, fh, fcam, True)
         return Detection(False)
 
 

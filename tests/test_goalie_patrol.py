@@ -139,3 +139,35 @@ def test_team_ball_used_when_own_ball_lost():
     m, d = goalie_step(None, k.tick(0, at=p), k.lost_ball(), k.team(-1500.0, 1800.0, valid=True), SEED)
     assert d.state == "patrol" and d.region == "left"
     assert d.head.mode == "fixed" and d.head.yaw_rad > 0
+
+
+def test_team_ball_of_only_our_own_estimate_is_not_a_team_ball():
+    # The filters' team ball fuses the own estimate too; with no teammate in it, it is the
+    # stale own ball we called lost, and following it never started the §4.1.1 search
+    # (sim2d patrol: the goalie stared for good at where the previous trial's ball was).
+    from replay import records as r
+    p = k.pose(-2600.0, 0.0, 0.0)
+    own_only = r.TeamBall(frame=0, x_mm=-1500.0, y_mm=1800.0, var_mm2=1e4, contributors=[1], valid=True)
+    stale = k.ball(1000.0, 500.0, seen=False, frames_since_seen=200, at=p)
+    m, d = goalie_step(None, k.tick(0, at=p), stale, own_only, SEED)
+    assert d.state == "find_ball" and d.head.mode == "scan"
+    with_mate = r.TeamBall(frame=0, x_mm=-1500.0, y_mm=1800.0, var_mm2=1e4, contributors=[1, 2], valid=True)
+    m, d = goalie_step(None, k.tick(0, at=p), stale, with_mate, SEED)
+    assert d.state == "patrol" and d.head.mode == "fixed"
+
+
+@pytest.mark.parametrize("camera_dist", [400.0, 700.0])
+def test_team_ball_pitch_is_the_joint_angle_for_the_chosen_camera(camera_dist):
+    # Nao convention, both sides: positive HeadPitch = looking down; the joint angle is the
+    # ray to the ball minus the camera's tilt, so the simulated camera sees that ball.
+    from replay import records as r
+    from sim2d.config import VisionConfig
+    from sim2d.sensors import camera_height, in_view
+    p = k.pose(-2600.0, 0.0, 0.0)
+    tb = r.TeamBall(frame=0, x_mm=-2600.0 + camera_dist, y_mm=0.0, var_mm2=1e4, contributors=[2], valid=True)
+    m = None
+    for f in range(3):   # near ball: the tracking camera switches to the bottom one
+        m, d = goalie_step(m, k.tick(f, at=p), k.lost_ball(), tb, SEED)
+    assert d.head.mode == "fixed" and d.head.camera == "bottom"
+    cam = VisionConfig().bottom
+    assert in_view(cam, camera_height("stand", cam), d.head.yaw_rad, d.head.pitch_rad, camera_dist, 0.0, 6500.0)

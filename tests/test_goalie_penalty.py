@@ -98,3 +98,31 @@ def test_physical_ignores_slow_creep_on_the_spot():
     for f in range(10):
         m, d = pstep(m, f, ball, PHYS)
         assert d.action == "sit" and "approach speed" in d.reason
+
+
+def test_penalty_scans_again_soon_when_the_tracked_ball_is_not_there():
+    # sim2d penalty seed 2, shots 4/38/39: one false positive pulled the estimate 90 deg to
+    # the side; tracking it for the normal 2 s (ball_lost_frames) never looked at the spot,
+    # and the shot was seen 1 m out or not at all. After penalty_lost_frames: scan.
+    for cfg in (SEED, PHYS):
+        stale = k.ball(500.0, -2600.0, seen=False, frames_since_seen=cfg.penalty_lost_frames + 1, at=GOALIE)
+        m, d = pstep(None, 0, stale, cfg)
+        assert d.head.mode == "scan" and d.head.camera == "bottom" and d.action == "sit", d.reason
+        assert d.head.pitch_rad == pytest.approx(cfg.penalty_scan_pitch_rad)
+        assert cfg.penalty_lost_frames < cfg.ball_lost_frames
+        fresh = k.ball(1700.0, 0.0, seen=False, frames_since_seen=cfg.penalty_lost_frames, at=GOALIE)
+        m, d = pstep(None, 0, fresh, cfg)
+        assert d.head.mode == "track"
+
+
+@pytest.mark.parametrize("stance", ["sit", "stand"])
+def test_penalty_scan_pitch_sees_the_spot_in_the_simulated_bottom_camera(stance):
+    # Nao convention on both sides: positive HeadPitch looks down, so -0.44 raises the
+    # bottom camera's 39.7 deg tilt to ~14.5 deg, whose band holds the spot from sit or stand.
+    from sim2d.config import VisionConfig
+    from sim2d.sensors import camera_height, in_view
+    cam = VisionConfig().bottom
+    d = SPOT[0] - (-2920.0)          # the scenario's goalie at goal line + 80 mm
+    h = camera_height(stance, cam)
+    assert in_view(cam, h, 0.0, SEED.penalty_scan_pitch_rad, d, 0.0, 6500.0)
+    assert not in_view(cam, h, 0.0, -SEED.penalty_scan_pitch_rad, d, 0.0, 6500.0)  # sign flipped: no

@@ -111,6 +111,17 @@ def test_find_ball_oscillation_reverses_at_amplitude():
     assert m.osc_dir == 1 and d.walk.turn_rad > 0
 
 
+@pytest.mark.parametrize("deg, left", [(-144.0, True), (144.0, False), (179.0, False), (-100.0, True)])
+def test_find_ball_facing_own_goal_turns_back_through_the_front(deg, left):
+    # sim2d patrol seed 2: facing its goal at -144 deg, "turn left towards +60 deg" came out
+    # as a 156 deg turn to the right (the wrapped difference), through the back of the field.
+    m, d = step(None, 0, k.pose(theta=math.radians(deg)), k.lost_ball(), stance="stand")
+    m = dataclasses.replace(m, lost_since_ns=-10**10)   # head scans long done
+    m, d = step(m, 1, k.pose(theta=math.radians(deg)), k.lost_ball())
+    assert d.action == "walk" and (d.walk.turn_rad > 0) is left, d.reason
+    assert abs(math.radians(deg) + d.walk.turn_rad) <= math.radians(60.0) + 1e-9   # ends at an extreme
+
+
 # ------------------------------------------------------------------ track_ball (§4.1.1, §4.2.4)
 @pytest.mark.parametrize("fx, state", [(0.0, "track_ball"), (1500.0, "track_ball"), (-1.0, "patrol")])
 def test_track_ball_far_half(fx, state):

@@ -82,6 +82,16 @@ def test_penalty_shot_at_goalies_left_meets_dive_left(tmp_path):
     assert t["saved"]
 
 
+def test_penalty_goalie_recovers_from_a_phantom_ball_between_shots(tmp_path):
+    # seed 2 shot 4: a false positive (off the carpet, 2.7 m to the right) at the start of
+    # the set pulled the estimate 80 deg to the side; the goalie tracked it for 2 s, never
+    # saw the ball on the spot, never blocked. Fixed twice over: false positives only on the
+    # carpet (sim2d/sensors.py), and the penalty goalie scans after 0.5 s unseen (behaviour).
+    res = run_scenario("penalty", seed=2, out=tmp_path / "p.mcap", shots=5)
+    t = res.trials[4]
+    assert t["aimed"] == "left" and t["goalie_action"] == "dive_left" and t["saved"], t
+
+
 @pytest.mark.parametrize("name,params", [("patrol", {"trials": 2}), ("teamball", {"seconds": 6.0}),
                                          ("match", {"minutes": 0.25})])
 def test_scenarios_run_and_replay(tmp_path, name, params):

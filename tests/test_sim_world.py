@@ -78,3 +78,65 @@ def test_dive_extends_progressively_to_reach():
     assert widths[0] < widths[1] < widths[2] == pytest.approx(630.0)
     m.update(0.5)
     assert m.just_dived and m.stance == "dive_left"
+
+
+def _lying_goalie():
+    from types import SimpleNamespace
+    from sim2d.agents import Walk
+    from sim2d.bodies import Motion
+    m = Motion(SimConfig().body, "sit")
+    m.request("dive_left", 0.0)
+    m.update(0.5)                                   # landed: lying on its side
+    return SimpleNamespace(head_cmd=None, body=SimpleNamespace(motion=m), walk=Walk())
+
+
+def _decide(action):
+    from types import SimpleNamespace
+    from replay import records as r
+    d = r.GoalieDecision(frame=0, state="defend", action=action, reason="test",
+                         head=r.HeadCommand(mode="scan", camera="top"))
+    return SimpleNamespace(decision=d)
+
+
+def test_lying_goalie_gets_up_unless_the_decision_holds_the_dive():
+    # behaviour answers a lying stance with "none" (not ready, keep); the motion's fall
+    # manager must then run the get-up, else the goalie lay there for the rest of the
+    # patrol run (seed 2: every trial after the first dive).
+    from sim2d.agents import GoalieControl
+    rob = _lying_goalie()
+    assert rob.body.motion.lying(0.6)
+    GoalieControl().act(rob, None, _decide("none"), 0.6)
+    m = rob.body.motion
+    assert m.stance == "getup" and not m.lying(0.7)
+    m.update(0.6 + SimConfig().body.t_getup)
+    assert m.stance == "stand" and m.can_walk
+    held = _lying_goalie()                          # §4.3: the penalty goalie repeats its dive
+    for t in (0.6, 1.0, 5.0):
+        GoalieControl().act(held, None, _decide("dive_left"), t)
+        held.body.motion.update(t)
+    assert held.body.motion.stance == "dive_left" and held.body.motion.lying(5.0)
+
+
+def test_false_positives_only_on_the_carpet():
+    # sim2d patrol seed 2: a goalie facing its own goal "saw" a ball 1.8 m behind the goal
+    # line and walked into the net to attack it. The 2011 vision searched below the field
+    # edge only: a false positive off the carpet is no detection (same random draws).
+    from dataclasses import replace
+    cfg = replace(SimConfig().vision, false_positive_rate=1.0)
+    v = Vision(cfg)
+    kw = dict(rel_x=-1000.0, rel_y=0.0, stance="stand", yaw=0.0, pitch=0.0, yaw_rate=0.0,
+              cameras=("bottom", "top"), occluded=False)
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    anywhere = [v.detect(a, **kw) for _ in range(50)]
+    assert all(d.seen and d.false_positive for d in anywhere)
+    off = [v.detect(b, on_carpet=lambda x, y: False, **kw) for _ in range(50)]
+    assert not any(d.seen for d in off)
+    assert a.random() == b.random()                     # the stream is not disturbed
+    from sim2d.engine import Simulation
+    from sim2d.scenarios.common import add_goalie
+
+    class _Rec:
+        pass
+    sim = Simulation(SimConfig(), None, _Rec(), 0, pipeline_step=lambda *x: None)
+    g = add_goalie(sim, x=-2920.0, theta=math.pi)       # facing its own goal from the goal mouth
+    assert g._on_carpet(300.0, 0.0) and not g._on_carpet(1500.0, 0.0)

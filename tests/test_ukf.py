@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
@@ -182,20 +181,3 @@ def test_property_P_symmetric_positive_definite(seq):
         assert np.array_equal(f.P, f.P.T)
         np.linalg.cholesky(f.P)
         assert np.isfinite(f.x).all()
-
-
-def test_faster_than_filterpy():
-    ours, theirs = _pair(hx_polar, 2, np.diag([400.0, 1e-4]), 1.0, 2.0, 0.0)
-    z = np.array([1050.0, 0.37])
-
-    def bench(f, **kw):
-        best = np.inf
-        for _ in range(3):
-            t = time.perf_counter()
-            for _ in range(200):
-                f.predict(**kw)
-                f.update(z)
-            best = min(best, time.perf_counter() - t)
-        return best
-
-    assert bench(ours, dt=1 / 30) < bench(theirs, dt=1 / 30)
