@@ -128,6 +128,7 @@ class Replayer:
                  history: dict[int, deque]) -> tuple[HeldWorld, list[TickResult]]:
         visions: list[LogMessage] = []
         outputs: list[LogMessage] = []
+        inputs: list = []
         for msg in group:
             if msg.status != "ok":
                 continue
@@ -142,7 +143,8 @@ class Replayer:
             elif info.kind == "output":
                 outputs.append(msg)
             else:
-                world = world.apply(info.suffix, msg.robot, msg.record)
+                inputs.append((info.suffix, msg.robot, msg.record))
+        world = world.apply_all(inputs)
         results: dict[int, TickResult] = {}
         order: list[int] = []
         for msg in visions:

@@ -43,22 +43,41 @@ class HeldWorld:
 
     def apply(self, suffix: str, robot: Optional[int], record: r.Record) -> "HeldWorld":
         """The world after one input, game or truth message (a new object; self unchanged)."""
-        if isinstance(record, r.GameState):
-            return replace(self, game=record)
-        if isinstance(record, r.TruthBall):
-            return replace(self, truth_ball=record)
-        if isinstance(record, r.TruthRobot) and robot is not None:
-            return replace(self, truth_robots={**self.truth_robots, robot: record})
-        if robot is None:
+        return self.apply_all([(suffix, robot, record)])
+
+    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]]) -> "HeldWorld":
+        """The world after a group of messages, in order (one copy for the whole group)."""
+        if not items:
             return self
-        held = self.robots.get(robot, Held())
-        if isinstance(record, r.TeamPacket):
-            held = replace(held, team_rx=held.team_rx + (record,))
-        elif suffix in _HELD:
-            held = replace(held, **{_HELD[suffix]: record})
-        else:
-            return self
-        return replace(self, robots={**self.robots, robot: held})
+        game, truth_ball = self.game, self.truth_ball
+        truth_robots = None
+        changed: dict[int, dict] = {}
+        for suffix, robot, record in items:
+            if isinstance(record, r.GameState):
+                game = record
+            elif isinstance(record, r.TruthBall):
+                truth_ball = record
+            elif isinstance(record, r.TruthRobot):
+                if robot is not None:
+                    truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
+                    truth_robots[robot] = record
+            elif robot is not None:
+                fields = changed.get(robot)
+                if fields is None:
+                    fields = changed[robot] = {}
+                if isinstance(record, r.TeamPacket):
+                    held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
+                    fields["team_rx"] = held_rx + (record,)
+                elif suffix in _HELD:
+                    fields[_HELD[suffix]] = record
+        robots = self.robots
+        if changed:
+            robots = dict(self.robots)
+            for robot, fields in changed.items():
+                if fields:
+                    robots[robot] = replace(robots.get(robot, Held()), **fields)
+        return HeldWorld(robots=robots, game=game, truth_ball=truth_ball,
+                         truth_robots=self.truth_robots if truth_robots is None else truth_robots)
 
     def tick(self, robot: int, vision: r.VisionBall, time_ns: int) -> tuple["HeldWorld", Tick]:
         """Build robot's tick and clear its received-packet buffer."""

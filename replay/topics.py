@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from typing import NamedTuple, Optional
 
@@ -47,6 +48,7 @@ def truth_robot_topic(robot: int) -> str:
     return f"/truth/robot/{robot}"
 
 
+@functools.lru_cache(maxsize=4096)
 def parse(topic: str) -> Optional[TopicInfo]:
     """Classify an offnao topic; None for a topic the format does not define."""
     if topic == GAME:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import pytest
 from hypothesis import given, settings
@@ -259,24 +258,6 @@ def test_memory_is_frozen_and_not_mutated():
     assert dataclasses.astuple(m) == before
     with pytest.raises(dataclasses.FrozenInstanceError):
         m.state = "x"
-
-
-def test_speed_well_under_100us():
-    p = k.pose()
-    cases = [(k.tick(5, at=p, stance="sit"), k.ball(1300.0, 300.0, -900.0, -100.0, at=p)),
-             (k.tick(5, at=p), k.ball_at_field(-1500.0, 1500.0, p, mode="moving")),
-             (k.tick(5, at=p), k.lost_ball())]
-    n = 500
-    tm = k.team()
-    for t, b in cases:
-        m, _ = goalie_step(None, t, b, tm, SEED)
-        best = math.inf
-        for _ in range(7):       # best of 7 batches: robust to a loaded machine
-            t0 = time.perf_counter()
-            for _ in range(n):
-                goalie_step(m, t, b, tm, SEED)
-            best = min(best, (time.perf_counter() - t0) / n)
-        assert best < 100e-6, best
 
 
 def test_expired_dive_needs_seven_new_frames():

@@ -490,10 +490,13 @@ def test_huge_length_field_is_not_a_memory_error(tmp_path):
 
 
 _MEMORY_CHILD = textwrap.dedent("""
-    import resource, sys
+    import sys
     from replay.log import LogReader
     def rss():
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+        # peak RSS of this process image, KiB (ru_maxrss would carry the parent's peak over
+        # the exec and hide growth below it)
+        with open("/proc/self/status") as f:
+            return next(int(x.split()[1]) for x in f if x.startswith("VmHWM:"))
     reader = LogReader(sys.argv[1])
     base = rss()
     if sys.argv[2] == "hold":
@@ -528,6 +531,7 @@ def test_reader_is_lazy(big_log):
     assert reader.stats.messages == 4096 + 10_001
 
 
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux /proc")
 def test_memory_stays_bounded_while_streaming(big_log):
     # two fresh processes (peak RSS only grows): one streams, the control holds everything
     procs = {mode: subprocess.Popen([sys.executable, "-c", _MEMORY_CHILD, str(big_log), mode],
