@@ -442,6 +442,9 @@ def test_crashed_writer_leaves_its_finished_chunks_readable(tmp_path):
     assert reader.stats.metadata["offnao"]["format_version"] == r.FORMAT_VERSION
 
 
+TRIALS = int(__import__("os").environ.get("OFFNAO_CORRUPT_TRIALS", "300"))
+
+
 @pytest.mark.parametrize("layout", LAYOUTS)
 def test_corrupt_bytes_read_or_raise_log_error_only(tmp_path, layout):
     src = tmp_path / "full.mcap"
@@ -450,14 +453,15 @@ def test_corrupt_bytes_read_or_raise_log_error_only(tmp_path, layout):
     bad = tmp_path / "bad.mcap"
     rng = random.Random(f"corrupt-{layout}")
     outcomes = {"read": 0, "error": 0}
-    for trial in range(250):
+    for trial in range(TRIALS):
         b = bytearray(data)
         for _ in range(rng.randint(1, 4)):
             i = rng.randrange(len(MCAP_MAGIC), len(b) - len(MCAP_MAGIC))
             b[i] = rng.choice([0x00, 0xFF, 0x7F, 0x80, rng.randrange(256)])
         bad.write_bytes(bytes(b))
         try:
-            reader = LogReader(bad)
+            # every other trial seeks, through the (possibly damaged) summary's chunk index
+            reader = LogReader(bad, start_ns=None if trial % 2 else 150_000_000)
             out = list(reader)
         except LogError as e:
             msg = str(e)
@@ -473,12 +477,13 @@ def test_corrupt_bytes_read_or_raise_log_error_only(tmp_path, layout):
 
 
 def test_huge_length_field_is_not_a_memory_error(tmp_path):
-    """A corrupt record length of 2**63 must not be allocated."""
+    """A corrupt record length of 2**63 must not be allocated; a length past the end of a
+    complete file (it ends with the footer magic) is corruption, not a truncation."""
     src = tmp_path / "full.mcap"
     _sample_log(src, n=5, use_chunking=False)
     data = bytearray(src.read_bytes())
     # the first record after the magic is the header: opcode, then a u64 length
-    for value in (2 ** 63 - 1, 2 ** 64 - 1, 2 ** 40):
+    for value in (2 ** 63 - 1, 2 ** 64 - 1, 2 ** 40, 10 ** 6, len(data)):
         b = bytearray(data)
         b[9:17] = value.to_bytes(8, "little")
         (tmp_path / "huge.mcap").write_bytes(bytes(b))
