@@ -20,7 +20,7 @@ import msgspec
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
 
 from . import records as r
@@ -180,6 +180,35 @@ def _check_magic(stream: IO[bytes], path: str) -> None:
         raise LogError(f"{path}: not an MCAP file (bad magic bytes)")
 
 
+class _CorruptChunk(McapError):
+    """A chunk whose sizes disagree: decompressing it would trust a corrupt length."""
+
+
+def _expand_chunks(records: Iterable) -> Iterator:
+    """The records of a stream with each chunk replaced by the records inside it.
+
+    mcap's own expansion trusts the size in the compressed frame's header, which lz4 and
+    zstd allocate up front: one flipped byte there is a MemoryError. Check that it agrees
+    with the chunk record's ``uncompressed_size`` first.
+    """
+    for rec in records:
+        if not isinstance(rec, Chunk):
+            yield rec
+            continue
+        declared = None
+        if rec.compression == "lz4":
+            import lz4.frame
+            declared = lz4.frame.get_frame_info(rec.data).get("content_size") or None
+        elif rec.compression == "zstd":
+            import zstandard
+            declared = zstandard.frame_content_size(rec.data)
+            declared = None if declared < 0 else declared
+        if declared is not None and declared != rec.uncompressed_size:
+            raise _CorruptChunk(f"chunk at log time {rec.message_start_time} says "
+                                f"{rec.uncompressed_size} bytes uncompressed, its data {declared}")
+        yield from breakup_chunk(rec, validate_crc=False)
+
+
 class _Bounded:
     """A read-only file whose ``read(n)`` never asks for more than what is left.
 
@@ -240,10 +269,10 @@ class LogReader:
             start, jumped = self._seek_start(f, schemas, channels)
             if jumped and f.tell() >= f.size:  # every message is before start_ns
                 return
-            reader = StreamReader(f, skip_magic=jumped, emit_chunks=False)
+            reader = StreamReader(f, skip_magic=jumped, emit_chunks=True)
             latest = -1
             try:
-                for rec in reader.records:
+                for rec in _expand_chunks(reader.records):
                     if isinstance(rec, Schema):
                         schemas[rec.id] = rec
                         self.stats.schemas[rec.name] = rec.encoding

@@ -208,7 +208,7 @@ def _free_port() -> int:
 
 
 def test_serve_binds_localhost(tmp_path):
-    from offnao.render import _rerun_exe
+    from offnao.viewer import _rerun_exe
     exe = _rerun_exe()
     if not Path(exe).exists() and not shutil.which(exe):
         pytest.skip("no rerun binary")
