@@ -31,11 +31,22 @@ from .config import FilterConfig
 
 @dataclass(frozen=True)
 class ModeState:
-    """One mode's mean and covariance (read-only arrays) and its run of gate outliers."""
+    """One mode's mean and covariance (read-only arrays) and its run of gate outliers.
+
+    ``cand``/``cand_P``: the last outlier (robot frame, carried through odometry, its covariance
+    growing by ``outlier_agree_speed_mm_s``), which the next outlier must agree with to extend
+    the run; ``None`` when there is no run.
+    """
 
     x: np.ndarray
     P: np.ndarray
     outliers: int = 0
+    cand: Optional[np.ndarray] = None
+    cand_P: Optional[np.ndarray] = None
+
+
+# what _measure did with a detection
+ACCEPTED, OUTLIER, REINIT = "accepted", "outlier", "reinit"
 
 
 @dataclass(frozen=True)
@@ -47,9 +58,13 @@ class BallState:
     stationary: Optional[ModeState] = None
     mode: str = "stationary"
     mode_since_ns: int = 0
-    frames_since_seen: int = 0
+    frames_since_seen: int = 0                 # frames since the reported mode last used a detection
     rejected: int = 0                          # observations ignored (non-finite, implausible)
     repairs: int = 0                           # covariance repairs (see filters.ukf)
+    gated: int = 0                             # detections the reported mode gated out (not "seen")
+    last_gated: bool = False                   # this tick's detection was gated out
+    moving_alt: Optional[ModeState] = None     # moving mode without the pending (unconfirmed) outlier
+    pending_w: float = 0.0                     # w when that outlier arrived (switch deferred, not lost)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -233,27 +248,83 @@ def _time_update(m: ModeState, dt: float, odo, head, extra: float,
         P, rep = P + Q, 0
     if not _finite(x, P):
         return m, rep + 1                       # keep the last sound state
-    return ModeState(_frozen(x), _frozen(P), m.outliers), rep
+    cand, cand_P = m.cand, m.cand_P
+    if cand is not None:
+        cand, cand_P = _carry_candidate(cand, cand_P, dt, odo, cfg)
+    return ModeState(_frozen(x), _frozen(P), m.outliers, cand, cand_P), rep
 
 
-def _measure(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> tuple[ModeState, int]:
-    x, P = m.x, m.P
-    y0, y1 = float(z[0] - x[0]), float(z[1] - x[1])
-    a, b, d = float(P[0, 0] + R[0, 0]), float(P[0, 1] + R[0, 1]), float(P[1, 1] + R[1, 1])
+def _carry_candidate(c: np.ndarray, cP: np.ndarray, dt: float, odo, cfg: FilterConfig):
+    """The held outlier through odometry; it may have moved ``outlier_agree_speed_mm_s * dt``."""
+    Q = np.zeros((2, 2))
+    if odo is not None:
+        c, cP, Q = odometry_transform(c, cP, *odo, cfg)
+    g = (cfg.outlier_agree_speed_mm_s * dt) ** 2
+    Q[0, 0] += g
+    Q[1, 1] += g
+    cP = cP + Q
+    if not _finite(c, cP):
+        return None, None
+    return _frozen(c), _frozen(cP)
+
+
+def _mahalanobis2(y0: float, y1: float, a: float, b: float, d: float) -> float:
     det = a * d - b * b
-    m2 = (d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det if det > 0.0 else math.inf
+    return (d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det if det > 0.0 else math.inf
+
+
+def _agrees(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> bool:
+    """Does the detection agree with the mode's held outlier (within ``gate_chi2``)?"""
+    if m.cand is None or m.outliers <= 0:
+        return False
+    c, cP = m.cand, m.cand_P
+    return _mahalanobis2(float(z[0] - c[0]), float(z[1] - c[1]), float(cP[0, 0] + R[0, 0]),
+                         float(cP[0, 1] + R[0, 1]), float(cP[1, 1] + R[1, 1])) <= cfg.gate_chi2
+
+
+def _outlier(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> tuple[ModeState, str]:
+    """A detection outside the gate (or held): extend the run if it agrees with the held
+    outlier, else start a new run; ``gate_reinit_frames`` agreeing outliers re-initialise the
+    mode at the detection."""
+    run = m.outliers + 1 if _agrees(m, z, R, cfg) else 1
+    if run >= cfg.gate_reinit_frames:
+        return _init_mode(m.x.shape[0], z, R, cfg), REINIT
+    return ModeState(m.x, m.P, run, _frozen(z.copy()), _frozen(R.copy())), OUTLIER
+
+
+def _measure(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig,
+             lost: bool = False) -> tuple[ModeState, int, str]:
+    """Gate and update one mode; returns (mode, repairs, ACCEPTED | OUTLIER | REINIT)."""
+    x, P = m.x, m.P
+    if 0.5 * float(P[0, 0] + P[1, 1]) > cfg.lost_reinit_var_mm2:   # the prior is worth nothing
+        return _init_mode(x.shape[0], z, R, cfg), 0, REINIT
+    m2 = _mahalanobis2(float(z[0] - x[0]), float(z[1] - x[1]), float(P[0, 0] + R[0, 0]),
+                       float(P[0, 1] + R[0, 1]), float(P[1, 1] + R[1, 1]))
     if not m2 <= cfg.gate_chi2:                 # outside the gate: a false positive, or a kick
-        if m.outliers + 1 >= cfg.gate_reinit_frames:
-            return _init_mode(x.shape[0], z, R, cfg), 0
-        return ModeState(x, P, m.outliers + 1), 0
+        if lost:                                # lost and found: not gated out, re-initialise
+            return _init_mode(x.shape[0], z, R, cfg), 0, REINIT
+        mm, what = _outlier(m, z, R, cfg)
+        return mm, 0, what
     S = P[:2, :2] + R
     xn, Pn = linear_update(x, P, z, S)
     rep = 0
     if not _is_pd(Pn):
         Pn, rep = ukf.repair_psd(Pn), 1
     if not _finite(xn, Pn):
-        return m, rep + 1
-    return ModeState(_frozen(xn), _frozen(Pn), 0), rep
+        return m, rep + 1, OUTLIER
+    return ModeState(_frozen(xn), _frozen(Pn), 0), rep, ACCEPTED
+
+
+def _forget_velocity(m: ModeState, cfg: FilterConfig) -> ModeState:
+    """Lost and found: after a long unseen stretch the velocity is unknown. Back to the
+    prior (v = 0, variance ``init_vel_var_mm2_s2``, uncorrelated), position kept, so that a
+    detection cannot create a velocity through the grown position-velocity covariance."""
+    x = m.x.copy()
+    x[2:] = 0.0
+    P = np.zeros((4, 4))
+    P[:2, :2] = m.P[:2, :2]
+    P[2, 2] = P[3, 3] = cfg.init_vel_var_mm2_s2
+    return ModeState(_frozen(x), _frozen(P), m.outliers, m.cand, m.cand_P)
 
 
 def _is_pd(P: np.ndarray) -> bool:
@@ -305,29 +376,68 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
     rejected = prev.rejected + (1 if tick.vision.seen and not unstable and obs is None else 0)
     mov, sta, repairs = prev.moving, prev.stationary, prev.repairs
     mode, since = prev.mode, prev.mode_since_ns
+    out_m = out_s = None                        # what each mode did with this tick's detection
+    alt = prev.moving_alt
+    confirmed = False
 
     if mov is None or sta is None:
         if obs is not None:
             mov, sta = _init_mode(4, *obs, cfg), _init_mode(2, *obs, cfg)
             mode, since = "stationary", now
+            out_m = out_s = REINIT
     else:
         if dt > 0.0 or dodo is not None or dhead is not None:
             mov, r1 = _time_update(mov, dt, dodo, dhead, extra, cfg)
             sta, r2 = _time_update(sta, dt, dodo, dhead, extra, cfg)
             repairs += r1 + r2
+            if alt is not None:
+                alt, r1 = _time_update(alt, dt, dodo, dhead, extra, cfg)
+                repairs += r1
         if obs is not None:
-            mov, r1 = _measure(mov, *obs, cfg)
-            sta, r2 = _measure(sta, *obs, cfg)
+            # lost and found: after a long unseen stretch the velocity is forgotten and a
+            # detection outside a mode's gate re-initialises it at once
+            lost = prev.frames_since_seen >= cfg.lost_reinit_frames
+            if lost:
+                mov, alt = _forget_velocity(mov, cfg), None
+            if alt is not None:                 # a pending outlier: confirmed by an agreeing one?
+                confirmed = _agrees(sta, *obs, cfg)
+                if not confirmed:
+                    mov = alt                   # no: it was an isolated outlier, forget it
+                alt = None
+            sta, r2, out_s = _measure(sta, *obs, cfg, lost)
+            # while stationary, a fresh outlier of the stationary mode (a kick, or a false
+            # positive) is applied to the moving mode, which keeps the state without it until
+            # the next detection decides
+            pending = cfg.hold_unconfirmed and mode == "stationary" and out_s == OUTLIER and sta.outliers == 1
+            before = mov
+            mov, r1, out_m = _measure(mov, *obs, cfg, lost)
+            if pending and out_m == ACCEPTED:
+                alt = before
             repairs += r1 + r2
+            # a mode re-initialised (the ball was kicked, replaced or found): a mode that gated
+            # the same detection out is stale, so it re-initialises too
+            if REINIT in (out_m, out_s):
+                if out_m == OUTLIER:
+                    mov, out_m = _init_mode(4, *obs, cfg), REINIT
+                if out_s == OUTLIER:
+                    sta, out_s = _init_mode(2, *obs, cfg), REINIT
+            if out_m == REINIT:                 # v = 0 with a large variance: a stationary estimate
+                mode, since, alt = "stationary", now, None
 
-    seen = obs is not None
-    fss = 0 if seen else prev.frames_since_seen + 1
     valid = mov is not None
     w = mode_weight(mov.x, mov.P) if valid else 0.0
-    if valid:
-        mode, since = _mode(mode, since, now, w, cfg)
+    held = alt is not None and mode == "stationary"
+    if valid and not held:                      # no switch on an unconfirmed outlier, but on its
+        mode, since = _mode(mode, since, now, max(w, prev.pending_w) if confirmed else w, cfg)  # confirmation
+    # "seen": the reported mode used this tick's detection (updated or re-initialised at it)
+    used = out_m if mode == "moving" else out_s
+    seen = used in (ACCEPTED, REINIT)
+    gated = obs is not None and not seen
+    fss = 0 if seen else prev.frames_since_seen + 1
 
-    new_state = BallState(now, odo_now, head, mov, sta, mode, since, fss, rejected, repairs)
+    new_state = BallState(now, odo_now, head, mov, sta, mode, since, fss, rejected, repairs,
+                          prev.gated + (1 if gated else 0), gated, alt,
+                          (prev.pending_w if obs is None else w) if held else 0.0)
     return new_state, estimate(tick, new_state, w)
 
 

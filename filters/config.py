@@ -49,6 +49,19 @@ class FilterConfig:
     # lost and found (§3.2.2): gate on the innovation's squared Mahalanobis distance
     gate_chi2: float = 30.0                  # §3.2.2 2-dof chi-square gate (p ~ 3e-7 for a good fit)
     gate_reinit_frames: int = 2              # §3.2.2 consecutive outliers that re-initialise a mode
+                                             #   (ours: they must also agree with each other, below)
+    outlier_agree_speed_mm_s: float = 3000.0 # (ours) two outliers agree when within gate_chi2 of each
+                                             #   other, allowing the ball this speed in between (a kick)
+    lost_reinit_frames: int = 30             # §3.2.2 lost and found (ours: the number): after this many
+                                             #   frames without an accepted detection, the next one
+                                             #   re-initialises both modes, ungated (1 s at 30 Hz)
+    lost_reinit_var_mm2: float = 1000000.0   # §3.2.2 lost and found (ours): a mode whose position
+                                             #   variance (trace / 2) exceeds this re-initialises at the
+                                             #   next detection instead of updating (sigma 1 m)
+    hold_unconfirmed: bool = True            # §3.2.2 (ours): while stationary, a detection the stationary
+                                             #   mode gates out is not applied to the moving mode either
+                                             #   until a second, agreeing one confirms it (one false
+                                             #   positive cannot create a velocity)
 
     # §3.2.3 odometry
     odometry_compensation: bool = True       # §3.2.3 move the ball by the change in odometry
@@ -86,5 +99,11 @@ def filter_preset(name: str = "physical") -> FilterConfig:
             mode_threshold=3.5e-3,           # §3.2.2 "a weighting greater than 3.5e-3"
             mode_exit_ratio=1.0,             # the report had no hysteresis ...
             mode_min_dwell_s=0.0,            # ... and no dwell
+            # lost and found (§3.2.2; the report gives no numbers): the same fixes as physical (ours)
+            gate_reinit_frames=2,            # §3.2.2 consecutive agreeing outliers re-initialise
+            outlier_agree_speed_mm_s=3000.0, # (ours) outliers agree allowing a kicked ball
+            lost_reinit_frames=30,           # §3.2.2 lost and found (ours): 1 s unseen
+            lost_reinit_var_mm2=1000000.0,   # §3.2.2 lost and found (ours): sigma 1 m
+            hold_unconfirmed=True,           # §3.2.2 (ours): one false positive cannot create a velocity
         )
     raise ValueError(f"unknown filter preset {name!r} (known: physical, seed)")

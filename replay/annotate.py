@@ -29,7 +29,8 @@ class AnnotatedWriter:
                 self.writer.write(m.topic, m.record, m.log_time_ns)
             elif m.status == "unknown":
                 self.writer.write_raw(m.topic, m.schema_name, m.schema_data, m.data, m.log_time_ns,
-                                      schema_encoding=m.schema_encoding or "jsonschema")
+                                      schema_encoding=m.schema_encoding,
+                                      message_encoding=m.message_encoding or "json")
 
     def results(self, results: Iterable[TickResult]) -> None:
         for res in results:

@@ -54,21 +54,29 @@ class LogWriter:
         meta = {"format_version": r.FORMAT_VERSION}
         meta.update(metadata or {})
         self._writer.add_metadata("offnao", meta)
-        self._schema_ids: dict[str, int] = {}
-        self._channel_ids: dict[str, int] = {}
+        self._schema_ids: dict[tuple[str, str, bytes], int] = {}
+        # one channel per (topic, schema): a second record type on a topic gets its own
+        # channel, never the first type's schema
+        self._channel_ids: dict[tuple[str, str], int] = {}
         self._sequence = 0
         self._closed = False
         self._encoder = msgspec.json.Encoder()
 
-    def _channel(self, topic: str, name: str, data: bytes, encoding: str = "jsonschema") -> int:
-        cid = self._channel_ids.get(topic)
+    def _channel(self, topic: str, name: str, data: bytes, encoding: str = "jsonschema",
+                 message_encoding: str = "json") -> int:
+        key = (topic, name, message_encoding)
+        cid = self._channel_ids.get(key)
         if cid is None:
-            sid = self._schema_ids.get(name)
-            if sid is None:
-                sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
-                self._schema_ids[name] = sid
-            cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            self._channel_ids[topic] = cid
+            if not name and not data:
+                sid = 0  # a schemaless channel stays schemaless
+            else:
+                sid = self._schema_ids.get((name, encoding, data))
+                if sid is None:
+                    sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
+                    self._schema_ids[(name, encoding, data)] = sid
+            cid = self._writer.register_channel(topic=topic, message_encoding=message_encoding,
+                                                schema_id=sid)
+            self._channel_ids[key] = cid
         return cid
 
     def write(self, topic: str, record: r.Record, log_time_ns: int) -> None:
@@ -81,9 +89,11 @@ class LogWriter:
                                  publish_time=int(log_time_ns), sequence=self._sequence)
 
     def write_raw(self, topic: str, schema_name: str, schema_data: bytes, data: bytes,
-                  log_time_ns: int, schema_encoding: str = "jsonschema") -> None:
-        """Copy a message we do not interpret (an unknown topic kept in an export)."""
-        cid = self._channel(topic, schema_name, schema_data, schema_encoding)
+                  log_time_ns: int, schema_encoding: str = "jsonschema",
+                  message_encoding: str = "json") -> None:
+        """Copy a message we do not interpret (an unknown topic kept in an export), with its
+        schema and message encoding as they were."""
+        cid = self._channel(topic, schema_name, schema_data, schema_encoding, message_encoding)
         self._sequence += 1
         self._writer.add_message(channel_id=cid, log_time=int(log_time_ns), data=data,
                                  publish_time=int(log_time_ns), sequence=self._sequence)
@@ -120,6 +130,7 @@ class LogMessage:
     data: bytes = b""
     schema_data: bytes = b""
     schema_encoding: str = ""
+    message_encoding: str = ""
 
 
 @dataclass
@@ -390,7 +401,8 @@ class LogReader:
             self.stats.unknown_topics[topic] = self.stats.unknown_topics.get(topic, 0) + 1
             return LogMessage(record=None, status="unknown", data=bytes(msg.data),
                               schema_data=bytes(schema.data) if schema else b"",
-                              schema_encoding=schema.encoding if schema else "", **common)
+                              schema_encoding=schema.encoding if schema else "",
+                              message_encoding=ch.message_encoding, **common)
         if rtype is not info.record_type:
             problem = f"{topic}: schema {name}, expected {r.schema_name(info.record_type)}"
             self._invalid(problem)

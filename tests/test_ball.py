@@ -234,18 +234,91 @@ def test_hysteresis_and_dwell():
 
 
 def test_lost_then_found_and_gate_reinitialisation():
-    ticks = [tick(i, 1500.0, 0.2) for i in range(30)] + [tick(i) for i in range(30, 60)]
-    ticks += [tick(60, 3500.0, -0.5), tick(61, 3500.0, -0.5), tick(62, 3500.0, -0.5)]
+    # unseen for 20 frames (< lost_reinit_frames): the gate still applies
+    ticks = [tick(i, 1500.0, 0.2) for i in range(30)] + [tick(i) for i in range(30, 50)]
+    ticks += [tick(50, 3500.0, -0.5), tick(51, 3500.0, -0.5), tick(52, 3500.0, -0.5)]
     outs = run(ticks)
     var = [e.stationary.cov[0][0] + e.stationary.cov[1][1] for _, e in outs]
-    assert all(v2 > v1 for v1, v2 in zip(var[30:59], var[31:60]))     # unseen: variance only grows
+    assert all(v2 > v1 for v1, v2 in zip(var[30:49], var[31:50]))     # unseen: variance only grows
     assert [e.frames_since_seen for _, e in outs[29:33]] == [0, 1, 2, 3]
-    assert outs[59][1].x_mm == pytest.approx(outs[29][1].x_mm)          # unseen: no measurement
-    # far outside the gate: the first detection is held as an outlier, the second re-initialises
-    assert outs[60][0].stationary.outliers == 1
-    assert outs[60][1].x_mm == pytest.approx(outs[59][1].x_mm)
-    assert math.hypot(outs[61][1].x_mm - 3500 * math.cos(-0.5), outs[61][1].y_mm - 3500 * math.sin(-0.5)) < 1e-6
-    assert outs[61][0].moving.x[2:].tolist() == [0.0, 0.0]
+    assert outs[49][1].x_mm == pytest.approx(outs[29][1].x_mm)          # unseen: no measurement
+    # far outside the gate: the first detection is held as an outlier (not "seen": the
+    # unseen count goes on), the second, agreeing, re-initialises
+    assert outs[50][0].stationary.outliers == 1
+    assert outs[50][1].x_mm == pytest.approx(outs[49][1].x_mm)
+    assert not outs[50][1].seen and outs[50][1].frames_since_seen == 21
+    assert outs[50][0].last_gated and outs[50][0].gated == 1
+    assert outs[51][1].seen and outs[51][1].frames_since_seen == 0
+    assert math.hypot(outs[51][1].x_mm - 3500 * math.cos(-0.5), outs[51][1].y_mm - 3500 * math.sin(-0.5)) < 1e-6
+    assert outs[51][0].moving.x[2:].tolist() == [0.0, 0.0]
+    assert outs[51][1].mode == "stationary" and outs[51][1].weight == 0.0
+
+
+def test_lost_and_found_reinitialises_at_once():
+    """The patrol failure: after a long unseen stretch a correct sighting far from the stale
+    estimate was gated out by the stationary mode (estimate stale, yet reported seen) and the
+    head kept tracking the stale spot, so no second sighting came."""
+    n = 137
+    ticks = [tick(i, 2100.0, -0.05) for i in range(30)] + [tick(i) for i in range(30, 30 + n)]
+    ticks += [tick(30 + n, 1440.0, 1.38)] + [tick(i) for i in range(31 + n, 41 + n)]
+    outs = run(ticks)
+    s, e = outs[30 + n]
+    z = (1440.0 * math.cos(1.38), 1440.0 * math.sin(1.38))
+    assert e.seen and e.frames_since_seen == 0 and e.mode == "stationary"
+    assert math.hypot(e.x_mm - z[0], e.y_mm - z[1]) < 1e-6                 # at the sighting
+    assert math.hypot(s.moving.x[0] - z[0], s.moving.x[1] - z[1]) < 1e-6   # both modes
+    assert s.moving.x[2:].tolist() == [0.0, 0.0] and e.weight == 0.0       # no velocity from it
+    assert all(not e2.seen and math.hypot(e2.x_mm - z[0], e2.y_mm - z[1]) < 1e-6 for _, e2 in outs[31 + n:])
+    # a short gap that ends inside the gates is an ordinary update (position kept, fused)
+    short = run([tick(i, 2100.0, -0.05) for i in range(30)] + [tick(i) for i in range(30, 40)] + [tick(40, 2150.0, -0.05)])
+    assert short[40][1].seen and short[40][0].stationary.x[0] < 2140.0
+
+
+def test_gated_detection_is_not_seen_and_the_mode_is_not_stale():
+    """When every mode gates a detection out it is not 'seen'; when one mode re-initialises,
+    the others that gated the same detection out re-initialise too (never a stale estimate)."""
+    ticks = [tick(i, 1500.0, 0.0) for i in range(40)] + [tick(40, 1500.0, 1.0)]
+    s, e = run(ticks)[-1]
+    assert not e.seen and e.frames_since_seen == 1 and s.last_gated
+    assert e.x_mm == pytest.approx(run(ticks[:40])[-1][1].x_mm)
+    # moving mode re-initialised by its position variance, stationary gated the detection out
+    big = dataclasses.replace(PHYS, lost_reinit_var_mm2=10.0 ** 2)
+    s, e = run([tick(i, 1500.0, 0.0) for i in range(5)] + [tick(5, 2500.0, 0.5)], big)[-1]
+    assert e.seen and math.hypot(e.x_mm - 2500 * math.cos(0.5), e.y_mm - 2500 * math.sin(0.5)) < 1e-6
+
+
+def _still_then(extra, gap=0, n=60, d=2000.0, h=0.1):
+    """A tracked still ball, ``gap`` unseen frames, then the detections ``extra`` (d, h) or
+    None, then the ball again."""
+    rng = np.random.default_rng(7)
+    ticks = [tick(i, d + rng.normal(0, 0.05 * d + 10), h + rng.normal(0, 0.02)) for i in range(n)]
+    ticks += [tick(i) for i in range(n, n + gap)]
+    k = n + gap
+    for x in extra:
+        ticks.append(tick(k, *x) if x else tick(k))
+        k += 1
+    ticks += [tick(i, d + rng.normal(0, 0.05 * d + 10), h + rng.normal(0, 0.02)) for i in range(k, k + 30)]
+    return run(ticks), n + gap
+
+
+def test_isolated_false_positive_cannot_flip_the_mode_or_relocate():
+    """One detection 1.2 m off after a short unseen stretch (the moving mode's gate has grown and
+    accepts it, the stationary mode's does not): no "moving", no jump, no velocity left."""
+    outs, k = _still_then([(2600.0, -0.4)], gap=25)      # before the fix: 7 frames "moving", 1.1 m off
+    assert all(e.mode == "stationary" for _, e in outs)
+    assert all(math.hypot(e.x_mm - 2000 * math.cos(0.1), e.y_mm - 2000 * math.sin(0.1)) < 300.0 for _, e in outs[k:])
+    assert max(math.hypot(*s.moving.x[2:]) for s, _ in outs[k + 1:]) < 300.0
+    assert not outs[k][1].seen
+
+
+def test_outliers_must_agree_to_reinitialise():
+    """Two false positives in a row at different places are not a relocated ball."""
+    outs, k = _still_then([(2600.0, -0.4), (1200.0, 0.6)])
+    assert all(math.hypot(e.x_mm - 2000 * math.cos(0.1), e.y_mm - 2000 * math.sin(0.1)) < 300.0 for _, e in outs[k:])
+    assert all(e.mode == "stationary" for _, e in outs)
+    # two that agree are (the ball was kicked or replaced)
+    outs, k = _still_then([(2600.0, -0.4), (2610.0, -0.4)])
+    assert math.hypot(outs[k + 1][1].x_mm - 2610 * math.cos(-0.4), outs[k + 1][1].y_mm - 2610 * math.sin(-0.4)) < 1e-6
 
 
 def test_heading_wrap_at_pi():

@@ -552,3 +552,20 @@ def test_memory_stays_bounded_while_streaming(big_log):
     # holding every message costs tens of MB; streaming them must cost a fraction of that
     assert grown["hold"] > 30_000, f"control: holding 200k messages only grew {grown['hold']} KiB"
     assert grown["stream"] < grown["hold"] / 4, grown
+
+
+# ------------------------------------------------------------------ writer
+
+
+def test_a_second_type_on_a_topic_gets_its_own_channel(tmp_path):
+    path = tmp_path / "two.mcap"
+    with LogWriter(path) as w:
+        w.write("/robot/1/odometry", ODO, 1)
+        w.write("/robot/1/odometry", HEAD, 2)          # a caller's mistake
+        w.write_raw("/x/y", "a.A", b"{}", b"1", 3)
+        w.write_raw("/x/y", "b.B", b"{}", b"2", 4)
+        w.write("/robot/1/odometry", ODO, 5)
+    out, reader = read(path)
+    assert [m.status for m in out] == ["ok", "invalid", "unknown", "unknown", "ok"]
+    assert out[1].schema_name == "offnao.HeadAngles" and "expected offnao.Odometry" in out[1].problem
+    assert [(m.schema_name, m.data) for m in out[2:4]] == [("a.A", b"1"), ("b.B", b"2")]

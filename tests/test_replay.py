@@ -127,3 +127,31 @@ def test_annotated_export_round_trips(minilog, tmp_path):
     assert "/truth/ball" in topics
     # the export replays to the same recomputed outputs
     assert check(Replayer(out, cfg)).ok
+
+
+def test_annotated_export_keeps_unknown_topics_as_they_were(tmp_path):
+    """Unknown channels are copied with their schema (or none) and message encoding."""
+    from mcap.reader import make_reader
+
+    from replay.annotate import AnnotatedWriter
+
+    src, out = tmp_path / "src.mcap", tmp_path / "out.mcap"
+    with LogWriter(src) as w:
+        w.write(tp.robot_topic(1, "info"), r.RobotInfo(player=1, team=0, role="striker"), 0)
+        w.write_raw("/camera/raw", "", b"", b"\x01\x02\x03", 5, schema_encoding="",
+                    message_encoding="cdr")
+        w.write_raw("/foreign", "acme.Thing", b"syntax", b"\x09", 6, schema_encoding="protobuf",
+                    message_encoding="protobuf")
+        w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=0, seen=False), 10)
+    wr = AnnotatedWriter(out)
+    for res in Replayer(src).run(tap=wr.group):
+        wr.results([res])
+    wr.close()
+    with open(out, "rb") as f:
+        got = {c.topic: (s, c, m) for s, c, m in make_reader(f).iter_messages()}
+    s, c, m = got["/camera/raw"]
+    assert s is None and c.message_encoding == "cdr" and m.data == b"\x01\x02\x03"
+    s, c, m = got["/foreign"]
+    assert (s.name, s.encoding, s.data) == ("acme.Thing", "protobuf", b"syntax")
+    assert c.message_encoding == "protobuf" and m.data == b"\x09"
+    assert "/robot/1/ball" in got
