@@ -13,4 +13,7 @@ def run_sim(args) -> int:
                           preset=args.preset, field=args.field, **params)
     print(result.summary_line())
     print(f"wrote {args.out}")
+    if getattr(result, "interrupted", False):
+        print(f"offnao: interrupted; {args.out} holds everything simulated before it", file=sys.stderr)
+        return 130
     return 0
