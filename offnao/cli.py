@@ -21,6 +21,44 @@ def warn(text: str) -> None:
     print(f"offnao: warning: {text}", file=sys.stderr)
 
 
+def _finite(text: str) -> float:
+    import math
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return v
+
+
+def _positive_finite(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1: {text!r}")
+    return v
+
+
+STEP_HELP = """commands, one per line on stdin:
+  n / p      next / previous tick         N / P   next / previous decision change
+  g F        go to frame F                b EXPR  break when EXPR holds, e.g.
+  c          continue to the break                state == "defend", mode != prev.mode,
+  d          delete the break                     ball.distance_mm < 1000
+  s          show everything about the tick
+  h          help                         q       quit
+For a robot without goalie decisions, N / P move between ball-mode changes."""
+
+
 def _config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=("physical", "seed"), default=None,
                    help="parameter preset (default physical, or the TOML file's)")
@@ -43,9 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", choices=("penalty", "patrol", "squat", "teamball", "match"))
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, metavar="LOG.mcap")
-    p.add_argument("--shots", type=int, help="penalty: number of shots")
-    p.add_argument("--trials", type=int, help="patrol: number of trials")
-    p.add_argument("--minutes", type=float, help="match: length in minutes")
+    p.add_argument("--shots", type=_positive_int, help="penalty: number of shots (default 10)")
+    p.add_argument("--trials", type=_positive_int, help="patrol: number of trials (default 12)")
+    p.add_argument("--minutes", type=_positive_finite, help="match: length in minutes (default 1)")
     p.add_argument("--variant", choices=("both", "naive", "foot_forward"), help="squat: transition")
     p.add_argument("--field", choices=("spl2011", "spl2020"), default="spl2011")
     p.add_argument("--preset", choices=("physical", "seed"), default="physical")
@@ -57,21 +95,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--diff", action="store_true", help="list frames whose decision differs from the logged one")
     p.add_argument("--team", choices=("logged", "recomputed"), default="logged",
                    help="team ball from the logged packets (default) or from teammates' recomputed estimates")
-    p.add_argument("--robot", type=int, action="append", help="only these robots (repeatable)")
+    p.add_argument("--robot", type=_positive_int, action="append", metavar="N",
+                   help="only these robots (repeatable); the first is the one --video follows")
     p.add_argument("--rrd", metavar="OUT.rrd", help="write a Rerun recording")
     p.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
     p.add_argument("--serve", action="store_true", help="serve the Rerun web viewer on 127.0.0.1")
     p.add_argument("--port", type=int, default=9090, help="web viewer port for --serve")
     p.add_argument("--mcap", metavar="OUT.mcap", help="write an annotated log (inputs + recomputed outputs)")
-    p.add_argument("--video", metavar="OUT.mp4", help="write a top-down H.264 video of one robot's ticks")
+    p.add_argument("--video", metavar="OUT.mp4",
+                   help="write a top-down H.264 video, one frame per tick of the first --robot "
+                        "(default: the goalie)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
-    p = sub.add_parser("step", help="step through one robot's ticks interactively (commands on stdin)")
+    p = sub.add_parser("step", help="step through one robot's ticks interactively (commands on stdin)",
+                       epilog=STEP_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log")
-    p.add_argument("--robot", type=int, required=True)
+    p.add_argument("--robot", type=_positive_int, required=True, metavar="N", help="the robot to follow")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--frame", type=int, help="start at this frame")
-    g.add_argument("--time", type=float, help="start at this log time (seconds from the start)")
+    g.add_argument("--time", type=_finite, help="start at this log time (seconds from the first tick)")
     _config_args(p)
 
     from .eval_cli import add_eval_parser
@@ -110,6 +152,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         print("offnao: interrupted", file=sys.stderr)
         return 130
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, FileExistsError) as e:
+        where = e.filename or "output"
+        print(f"offnao: error: {where}: {e.strerror or e}", file=sys.stderr)
+        return 2
     except BrokenPipeError:
         return 0
     return 2

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
+from pathlib import Path
 from typing import Optional
 
 from replay.annotate import AnnotatedWriter
@@ -22,102 +24,116 @@ def make_replayer(args) -> Replayer:
     return Replayer(args.log, cfg, robots=robots, team=getattr(args, "team", "logged"))
 
 
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def _check_outputs(args) -> None:
+    for opt in ("mcap", "rrd", "video"):
+        out = getattr(args, opt)
+        if out and _same_file(out, args.log):
+            raise UserError(f"{out}: --{opt} would overwrite the log being replayed")
+
+
 def run_replay(args) -> int:
+    _check_outputs(args)
     rp = make_replayer(args)
     summary = ReplaySummary()
-    annotated = AnnotatedWriter(args.mcap, source=args.log) if args.mcap else None
-    results = []
-    diffs = []
+    annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
+    keep = bool(args.rrd or args.spawn or args.serve or args.video)
+    results: list = []
+    diffs: list = []
 
     def first_pass():
         for res in progress(rp.run(tap=annotated.group if annotated else None), args.log, "replay"):
             summary.add(res)
             if annotated:
                 annotated.results([res])
+            if keep:
+                results.append(res)
+            if args.diff:
+                diffs.extend(decision_diffs([res]))
             yield res
 
     try:
-        rep = check(_collect(first_pass(), results, diffs, args.diff))
+        rep = check(first_pass())
     finally:
         if annotated:
             annotated.close()
     for line in rp.warnings.lines(args.log):
         warn(line)
+    if args.robot:
+        missing = sorted(set(args.robot) - summary.robots)
+        if missing:
+            have = ", ".join(map(str, sorted(rp.seen_robots))) or "none"
+            raise UserError(f"{args.log}: no ticks for robot {', '.join(map(str, missing))} "
+                            f"(robots with ticks: {have})")
     if summary.ticks == 0:
         warn(f"{args.log}: no robot ticks (/robot/N/vision/ball messages) to replay")
+    status = 1 if args.check and not rep.passed else 0
 
     out: dict = {"summary": summary.to_dict()}
     if args.check or args.diff:
-        out["check"] = {"ok": rep.ok, "mismatches": rep.mismatches, "compared": rep.compared,
-                        "first": rep.first.line() if rep.first else None}
+        out["check"] = {"ok": rep.passed, "mismatches": rep.mismatches, "compared": rep.compared,
+                        "not_compared": rep.missing_logged,
+                        "first": rep.first.line() if rep.first else None,
+                        "summary": rep.summary()}
     if args.diff:
-        out["diff"] = {"differing_frames": len(diffs), "decisions": rep.compared["behaviour"]}
-    sink_lines = _sinks(args, rp, results)
+        out["diff"] = {"differing_frames": len(diffs), "decisions": rep.compared["behaviour"],
+                       "frames": [d.__dict__ for d in diffs]}
+    lines: list[str] = []
+    if args.diff:
+        lines += [d.line() for d in diffs]
+        lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones")
+    if args.check:
+        lines.append(rep.summary())
+    lines.append(summary.line())
+    lines += _file_sinks(args, results)
     if args.json:
-        out["outputs"] = sink_lines
-        if args.diff:
-            out["diff"]["frames"] = [d.__dict__ for d in diffs]
-        print(json.dumps(out, sort_keys=True, default=str))
+        out["outputs"] = [l for l in lines if l.startswith("wrote ")]
+    if args.spawn or args.serve:
+        url = _live(args, results)
+        lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)" if args.serve
+                     else f"streaming to the native viewer at {url}")
+        out["viewer"] = str(url)
+    if args.json:
+        print(json.dumps(out, sort_keys=True, default=str), flush=True)
     else:
-        if args.diff:
-            for d in diffs:
-                print(d.line())
-            print(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones")
-        if args.check:
-            print(rep.summary())
-        print(summary.line())
-        for line in sink_lines:
-            print(line)
-    if args.check and (not rep.ok or sum(rep.compared.values()) == 0):
-        if sum(rep.compared.values()) == 0:
-            print(f"check: {args.log} has no logged outputs to compare", file=sys.stderr)
-        return 1
-    return 0
+        print("\n".join(lines), flush=True)
+    if args.serve:
+        _wait_until_stopped()
+    return status
 
 
-def _collect(results, keep: list, diffs: list, want_diff: bool):
-    """Pass results through, keeping them for the render sinks and the decision diffs."""
-    for res in results:
-        keep.append(res)
-        if want_diff:
-            diffs.extend(decision_diffs([res]))
-        yield res
-
-
-def _sinks(args, rp: Replayer, results: list) -> list[str]:
+def _file_sinks(args, results: list) -> list[str]:
     lines = []
     if args.mcap:
         lines.append(f"wrote {args.mcap} (annotated log)")
-    if args.rrd or args.spawn or args.serve:
+    if args.rrd:
         from . import render
-        if args.rrd:
-            s = render.write_rrd(results, args.rrd, recording_name=args.log)
-            lines.append(f"wrote {args.rrd} ({s})")
-        if args.spawn or args.serve:
-            try:
-                url = render.stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
-                                    recording_name=args.log)
-            except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
-                raise UserError(str(e)) from None
-            if args.serve:
-                lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)")
-                _print_now(lines)
-                lines = []
-                _wait_forever()
+        s = render.write_rrd(results, args.rrd, recording_name=args.log)
+        lines.append(f"wrote {args.rrd} ({s})")
     if args.video:
         from .video import write_mp4
         robot: Optional[int] = args.robot[0] if args.robot else None
         s = write_mp4(results, args.video, robot=robot)
-        lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264)")
+        lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264, robot {s.robot})")
     return lines
 
 
-def _print_now(lines: list[str]) -> None:
-    for line in lines:
-        print(line, flush=True)
+def _live(args, results: list):
+    from . import render
+    try:
+        return render.stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
+                             recording_name=args.log)
+    except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
+        raise UserError(str(e)) from None
 
 
-def _wait_forever() -> None:
+def _wait_until_stopped() -> None:
     """Serve until Ctrl-C, SIGTERM or SIGHUP. The `rerun` server runs in its own process
     group and is stopped at interpreter exit (atexit), which a default SIGTERM would skip,
     leaving it running; so SIGTERM and SIGHUP end the wait like Ctrl-C."""
@@ -133,4 +149,4 @@ def _wait_forever() -> None:
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
-        raise UserError("stopped serving") from None
+        print("stopped serving", file=sys.stderr)

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import sys
 
+from .cli import UserError
+
 
 def run_sim(args) -> int:
     from sim2d.run import run_scenario
     params = {k: getattr(args, k) for k in ("shots", "trials", "minutes", "variant")
               if getattr(args, k) is not None}
-    result = run_scenario(args.scenario, seed=args.seed, out=args.out, progress=sys.stderr.isatty(),
-                          preset=args.preset, field=args.field, **params)
+    try:
+        result = run_scenario(args.scenario, seed=args.seed, out=args.out, progress=sys.stderr.isatty(),
+                              preset=args.preset, field=args.field, **params)
+    except ValueError as e:  # a parameter the scenario does not take
+        raise UserError(str(e)) from None
     print(result.summary_line())
     print(f"wrote {args.out}")
     if getattr(result, "interrupted", False):

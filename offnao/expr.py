@@ -52,8 +52,8 @@ class Expr:
     def __call__(self, ns: dict[str, Any]) -> bool:
         try:
             return bool(self._eval(self.tree, ns))
-        except (TypeError, AttributeError, ZeroDivisionError, KeyError) as e:
-            raise ExprError(f"{self.text!r}: {e}") from None
+        except (TypeError, AttributeError, KeyError, ArithmeticError, ValueError, MemoryError) as e:
+            raise ExprError(f"{self.text!r}: {type(e).__name__}: {e}") from None
 
     def _eval(self, n: ast.AST, ns: dict[str, Any]) -> Any:
         if isinstance(n, ast.Constant):
@@ -74,7 +74,14 @@ class Expr:
             v = self._eval(n.operand, ns)
             return (not v) if isinstance(n.op, ast.Not) else (-v if isinstance(n.op, ast.USub) else +v)
         if isinstance(n, ast.BinOp):
-            return _BIN[type(n.op)](self._eval(n.left, ns), self._eval(n.right, ns))
+            left, right = self._eval(n.left, ns), self._eval(n.right, ns)
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (left, right)):
+                if not (isinstance(n.op, ast.Add) and isinstance(left, str) and isinstance(right, str)):
+                    raise ExprError(f"arithmetic needs numbers, not {type(left).__name__} and "
+                                    f"{type(right).__name__}")
+            if isinstance(n.op, ast.Pow):  # floats: an overflow raises instead of a huge int
+                left, right = float(left), float(right)
+            return _BIN[type(n.op)](left, right)
         if isinstance(n, ast.Compare):
             left = self._eval(n.left, ns)
             for op, c in zip(n.ops, n.comparators):

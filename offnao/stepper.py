@@ -47,7 +47,8 @@ class Stepper:
                 key = (d.state, d.action) if d else (res.outputs.ball.mode,)
                 self.index.append(IndexEntry(res.frame, res.time_ns, key))
         if not self.index:
-            raise UserError(f"{replayer.path}: robot {robot} has no ticks")
+            have = ", ".join(map(str, sorted(replayer.seen_robots))) or "none"
+            raise UserError(f"{replayer.path}: robot {robot} has no ticks (robots with ticks: {have})")
         self.pos = 0
         self.current: Optional[TickResult] = None
         self.prev: Optional[TickResult] = None
@@ -77,6 +78,7 @@ class Stepper:
         return self.current
 
     def find_frame(self, frame: int) -> int:
+        """The last tick at or before ``frame`` (the first tick for an earlier frame)."""
         best = 0
         for i, e in enumerate(self.index):
             if e.frame <= frame:
@@ -91,26 +93,30 @@ class Stepper:
                 return i
         return len(self.index) - 1
 
+    def is_change(self, i: int) -> bool:
+        """Whether tick i's decision differs from tick i-1's (tick 0 is never a change)."""
+        return i > 0 and self.index[i].key != self.index[i - 1].key
+
     def next_change(self, direction: int) -> Optional[int]:
-        key = self.index[self.pos].key
+        """The next (direction 1) or previous (-1) tick whose decision differs from the tick
+        before it; None if there is none."""
         i = self.pos + direction
-        while 0 <= i < len(self.index):
-            if self.index[i].key != key:
-                if direction < 0:  # go to the first tick of that earlier run
-                    k = self.index[i].key
-                    while i - 1 >= 0 and self.index[i - 1].key == k:
-                        i -= 1
+        while 0 < i < len(self.index):
+            if self.is_change(i):
                 return i
             i += direction
         return None
 
     def continue_to_break(self) -> Optional[TickResult]:
+        """Run forward until the break holds; if it never does, stay where we were."""
         if self.breakpoint is None:
             return None
+        start = self.pos
         while self.pos + 1 < len(self.index):
             res = self.goto(self.pos + 1)
             if self.breakpoint(namespace(res, self.prev)):
                 return res
+        self.goto(start)
         return None
 
     # -- showing -----------------------------------------------------------------------
@@ -165,13 +171,16 @@ class Stepper:
         elif cmd in ("N", "P"):
             i = self.next_change(1 if cmd == "N" else -1)
             if i is None:
-                return "no further decision change"
+                return "no later decision change" if cmd == "N" else "no earlier decision change"
             self.goto(i)
         elif cmd == "g":
             try:
-                self.goto(self.find_frame(int(arg)))
+                frame = int(arg)
             except ValueError:
                 return "usage: g FRAME"
+            self.goto(self.find_frame(frame))
+            if self.current.frame != frame:
+                return f"no frame {frame} for robot {self.robot}; nearest earlier: " + self.line()
         elif cmd == "b":
             try:
                 self.breakpoint = Expr(arg)
@@ -191,7 +200,7 @@ class Stepper:
             except ExprError as e:
                 return f"bad break expression: {e}"
             if hit is None:
-                return "break never held; " + self.line()
+                return "break never held; still at " + self.line()
             return "break: " + self.line()
         elif cmd == "s":
             return self.show()
@@ -203,8 +212,12 @@ class Stepper:
 
 
 def run_step(args, stdin: TextIO = sys.stdin, stdout: TextIO = sys.stdout) -> int:
+    from .cli import warn
     from .cmd_replay import make_replayer
-    st = Stepper(make_replayer(args), args.robot)
+    rp = make_replayer(args)
+    st = Stepper(rp, args.robot)
+    for line in rp.warnings.lines(args.log):
+        warn(line)
     if args.frame is not None:
         st.goto(st.find_frame(args.frame))
     elif args.time is not None:

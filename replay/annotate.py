@@ -3,7 +3,7 @@ under ``/logged/...`` where they differ. Readable by offnao and by Foxglove (JSO
 
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Iterable, Optional
 
 from . import topics as tp
 from .compare import PAIRS, first_difference
@@ -14,8 +14,11 @@ from .log import LogMessage, LogWriter, PathLike
 class AnnotatedWriter:
     """Use as ``Replayer.run(tap=w.group)`` and call ``w.results(...)`` for each tick."""
 
-    def __init__(self, path: PathLike, **metadata: str) -> None:
+    def __init__(self, path: PathLike, replayed: Optional[set[int]] = None, **metadata: str) -> None:
+        """``replayed``: the robots being re-run (None: all); other robots' logged outputs
+        are copied as they were, since nothing replaces them."""
         self.writer = LogWriter(path, metadata={"annotated": "true", **metadata})
+        self.replayed = replayed
         self.differing = 0
 
     def group(self, msgs: list[LogMessage]) -> None:
@@ -24,7 +27,8 @@ class AnnotatedWriter:
         for m in msgs:
             info = tp.parse(m.topic)
             if m.status == "ok":
-                if info is not None and info.kind in ("output", "logged"):
+                if info is not None and info.kind in ("output", "logged") and (
+                        self.replayed is None or m.robot in self.replayed):
                     continue
                 self.writer.write(m.topic, m.record, m.log_time_ns)
             elif m.status == "unknown":

@@ -50,7 +50,13 @@ def first_difference(a: Any, b: Any, path: str = "") -> Optional[tuple[str, Any,
             if d:
                 return d
         return None
-    if a != b or type(a) is not type(b) and not (isinstance(a, (int, float)) and isinstance(b, (int, float))):
+    if type(a) is not type(b):
+        return (path or "(record)", a, b)
+    if isinstance(a, float):
+        if a.hex() != b.hex():  # bit for bit: -0.0 differs from 0.0
+            return (path or "(record)", a, b)
+        return None
+    if a != b:
         return (path or "(record)", a, b)
     return None
 
@@ -67,11 +73,26 @@ class CheckReport:
     def ok(self) -> bool:
         return self.mismatches == 0
 
+    @property
+    def nothing_compared(self) -> bool:
+        return sum(self.compared.values()) == 0
+
+    @property
+    def passed(self) -> bool:
+        """What ``--check`` exits 0 on: something was compared and nothing differed."""
+        return self.ok and not self.nothing_compared
+
     def summary(self) -> str:
+        if self.nothing_compared:
+            return f"check: no logged outputs to compare (0 of {self.ticks} ticks have any)"
         cmp = ", ".join(f"{k} {v}" for k, v in self.compared.items())
+        missing = "; ".join(f"{v} ticks had no logged {k}" for k, v in self.missing_logged.items() if v)
+        missing = f"; not compared: {missing}" if missing else ""
         if self.ok:
-            return f"check: {self.ticks} ticks, all recomputed outputs equal the logged ones ({cmp})"
-        return f"check: {self.mismatches} mismatching outputs in {self.ticks} ticks; first {self.first.line()}"
+            return (f"check: {self.ticks} ticks, every compared output equals the logged one "
+                    f"({cmp}){missing}")
+        return (f"check: {self.mismatches} mismatching outputs in {self.ticks} ticks{missing}; "
+                f"first {self.first.line()}")
 
 
 def check(results: Iterable[TickResult]) -> CheckReport:

@@ -70,6 +70,7 @@ class Replayer:
         self.checkpoint_every = checkpoint_every
         self.checkpoints: list[Checkpoint] = []
         self.warnings = ReplayWarnings()
+        self.seen_robots: set[int] = set()  # robots with a tick in the log, replayed or not
         LogReader(self.path)  # fail early (LogError) on a file that is not MCAP
 
     def __iter__(self) -> Iterator[TickResult]:
@@ -80,6 +81,9 @@ class Replayer:
         """Results from the start (or from a checkpoint). ``tap`` sees every message group
         (all messages of one log time, unknown and invalid ones included) before its ticks."""
         cp = start or Checkpoint(time_ns=-1, world=HeldWorld(), states={}, packets={}, ticks=0)
+        if start is None and record_checkpoints:  # a fresh full run: its checkpoints replace any
+            self.checkpoints = []
+            self.warnings = ReplayWarnings()
         reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None)
         self.warnings.read = reader.stats
         world, states = cp.world, dict(cp.states)
@@ -135,9 +139,10 @@ class Replayer:
             info = tp.parse(msg.topic)
             if info is None or info.kind == "logged":
                 continue
-            if self.robots is not None and msg.robot is not None and msg.robot not in self.robots:
-                if info.kind != "truth":
-                    continue
+            if info.suffix == "vision/ball":
+                self.seen_robots.add(msg.robot)
+            if not self._steps(msg.robot) and info.kind != "truth":
+                continue
             if info.suffix == "vision/ball":
                 visions.append(msg)
             elif info.kind == "output":
@@ -145,8 +150,8 @@ class Replayer:
             else:
                 inputs.append((info.suffix, msg.robot, msg.record))
         world = world.apply_all(inputs)
-        results: dict[int, TickResult] = {}
-        order: list[int] = []
+        results: list[TickResult] = []
+        by_robot: dict[int, list[int]] = {}
         for msg in visions:
             robot = msg.robot
             world, tick = world.tick(robot, msg.record, msg.log_time_ns)
@@ -155,15 +160,26 @@ class Replayer:
             state, out = step(states.get(robot), tick, self.config)
             states[robot] = state
             history.setdefault(robot, deque(maxlen=64)).append((tick.time_ns, out.packet))
-            if robot not in results:
-                order.append(robot)
-            results[robot] = TickResult(tick=tick, outputs=out, truth_ball=world.truth_ball,
-                                        truth_robots=world.truth_robots)
+            by_robot.setdefault(robot, []).append(len(results))
+            results.append(TickResult(tick=tick, outputs=out, truth_ball=world.truth_ball,
+                                      truth_robots=world.truth_robots))
+        # the k-th logged output of a kind for a robot belongs to that robot's k-th tick here
+        used: dict[tuple[int, str], int] = {}
         for msg in outputs:
-            res = results.get(msg.robot)
-            if res is not None:
-                results[msg.robot] = replace(res, **{_OUT_FIELDS[tp.parse(msg.topic).suffix]: msg.record})
-        return world, [results[k] for k in order]
+            name = _OUT_FIELDS[tp.parse(msg.topic).suffix]
+            k = used.get((msg.robot, name), 0)
+            slots = by_robot.get(msg.robot, [])
+            if k < len(slots):
+                used[(msg.robot, name)] = k + 1
+                results[slots[k]] = replace(results[slots[k]], **{name: msg.record})
+        if self.robots is not None:
+            results = [res for res in results if res.robot in self.robots]
+        return world, results
+
+    def _steps(self, robot: Optional[int]) -> bool:
+        """Whether this robot's messages are stepped: all with --team recomputed (teammates'
+        recomputed packets are needed), else only the selected robots."""
+        return robot is None or self.robots is None or self.team == "recomputed" or robot in self.robots
 
     @staticmethod
     def _recomputed(packet: r.TeamPacket, history: dict[int, deque]) -> r.TeamPacket:

@@ -15,6 +15,8 @@ from typing import Optional
 from . import records as r
 from .tick import Tick
 
+MAX_HELD_PACKETS = 64  # received packets held for one robot between its ticks (newest kept)
+
 _HELD = {
     "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
 }
@@ -67,7 +69,8 @@ class HeldWorld:
                     fields = changed[robot] = {}
                 if isinstance(record, r.TeamPacket):
                     held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
-                    fields["team_rx"] = held_rx + (record,)
+                    # a robot that never ticks must not accumulate packets without bound
+                    fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
                 elif suffix in _HELD:
                     fields[_HELD[suffix]] = record
         robots = self.robots

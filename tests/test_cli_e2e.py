@@ -28,7 +28,7 @@ def penalty_log(tmp_path_factory):
 def test_replay_check_is_exact_on_a_simulator_log(penalty_log):
     p = run("replay", penalty_log, "--check")
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "all recomputed outputs equal the logged ones" in p.stdout
+    assert "every compared output equals the logged one" in p.stdout
 
 
 def test_check_fails_with_a_changed_parameter(penalty_log):

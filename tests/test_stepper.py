@@ -87,3 +87,17 @@ def test_step_cli_reads_stdin(log):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "robot 2 frame 1" in p.stdout
+
+
+def test_previous_change_is_the_start_of_the_current_run(log):
+    lines = _run(log, "N\nn\nn\nP\nP\n")
+    first_change = lines[1]
+    assert lines[4] == first_change      # from inside the run, P goes to where it began
+    assert lines[5] == "no earlier decision change"
+
+
+def test_goto_missing_frame_says_so_and_break_that_never_holds_stays(log):
+    lines = _run(log, "g 99999\ng 5\nb frame < 0\nc\n")
+    assert lines[1].startswith("no frame 99999 for robot 1; nearest earlier: ")
+    assert " frame 5 " in lines[2]
+    assert lines[4].startswith("break never held; still at ") and " frame 5 " in lines[4]
