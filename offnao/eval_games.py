@@ -86,7 +86,7 @@ def penalty(opts: EvalOptions) -> dict[str, Any]:
     s = penalty_summarise(trials)
     return {"experiment": "penalty", "seed": opts.seed, "trial_unit": "chain" if opts.chain else "shot",
             "shots": s["shots"], "saved": s["saved"], "by_direction": s["by_direction"],
-            "kicked": sum(t["kicked"] for t in trials),
+            "wide": s["wide"], "kicked": sum(t["kicked"] for t in trials),
             "report": {"shots": REPORT_PENALTY_SAVED[1], "saved": REPORT_PENALTY_SAVED[0],
                        "by_direction": {d: dict(zip(("kicks", "dives", "squats", "saved"), v))
                                         for d, v in REPORT_PENALTY.items()}},
@@ -126,7 +126,8 @@ def penalty_table(d: dict) -> str:
                            rep["kicks"], rep["dives"], rep["squats"], rep["saved"]), w))
     tot = {c: sum(d["by_direction"][k][c] for k in DIRECTIONS) for c in ("kicks", "dives", "squats")}
     lines.append(_row(("Total", tot["kicks"], tot["dives"], tot["squats"], d["saved"], "|", 40, 39, 1, 39), w))
-    lines.append(f"saved {d['saved']} of {d['shots']} (report: 39 of 40)")
+    wide = f"; {d['wide']} of them wide of the posts (not a goal, counted as saved)" if d.get("wide") else ""
+    lines.append(f"saved {d['saved']} of {d['shots']}{wide} (report: 39 of 40)")
     return "\n".join(lines)
 
 

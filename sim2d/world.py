@@ -52,7 +52,9 @@ class World:
             seg = pymunk.Segment(sb, a, c, 5.0)
             seg.elasticity = b.wall_elasticity
             shapes.append(seg)
-        gy, gd, pr = f.goal_post_y_mm, f.goal_depth_mm, f.post_radius_mm
+        # goal_post_y_mm is the posts' inner edge: the mouth is 2 * 700 = 1400 mm wide, the
+        # report's 140 cm goal (§5.2), so the post centres stand one radius further out
+        gy, gd, pr = f.goal_post_y_mm + f.post_radius_mm, f.goal_depth_mm, f.post_radius_mm
         for sx in (-1.0, 1.0):
             x = sx * hl
             for sy in (-1.0, 1.0):

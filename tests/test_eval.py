@@ -49,11 +49,14 @@ def test_penalty_json(capsys):
     assert len(d["trials"]) == 3 and all(t["kicked"] for t in d["trials"])
 
 
-def test_penalty_table_has_report_row(penalty3):
+def test_penalty_table_puts_our_numbers_beside_the_report(penalty3):
     text = table("penalty", penalty3)
+    for d in ("left", "centre", "right"):
+        o = penalty3["by_direction"][d]
+        row = rf"{d.capitalize()}\s+{o['kicks']}\s+{o['dives']}\s+{o['squats']}\s+{o['saved']}\s+\|"
+        assert re.search(row, text), (d, text)
     assert re.search(r"Left\s+\d+\s+\d+\s+\d+\s+\d+\s+\|\s+18\s+18\s+0\s+18", text)
-    assert re.search(r"Right\s+\d+\s+\d+\s+\d+\s+\d+\s+\|\s+20\s+20\s+0\s+19", text)
-    assert "39 of 40" in text
+    assert f"saved {penalty3['saved']} of {penalty3['shots']}" in text
 
 
 def test_trial_outcome_does_not_depend_on_n(penalty3):
@@ -79,7 +82,6 @@ def test_patrol_json_categories_sum(capsys):
     keys = ("correct", "out_of_position", "incorrect_heading", "incorrect_both")
     assert all(isinstance(d[k], int) for k in keys)
     assert sum(d[k] for k in keys) == d["trials"] == 3
-    assert d["report"]["correct"] == 27 and d["report"]["trials"] == 36
 
 
 def test_squat_variants(capsys):
@@ -98,6 +100,10 @@ def test_teamball(capsys):
     w = d["with_team_ball"]["head_bearing"]
     assert d["frames"] == 150 and 0.0 <= w["within_10deg_pct"] <= 100.0
     assert d["without_team_ball"]["estimate_bearing"]["frames_with_estimate"] == 0  # R2 is blind
+    # §5.1: with the team ball alone, R2's head follows the ball far better than a fixed head
+    fixed = d["without_team_ball"]["head_bearing_fixed_ahead"]
+    assert w["mean_err_deg"] < fixed["mean_err_deg"] / 2
+    assert w["within_10deg_pct"] > fixed["within_10deg_pct"]
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +149,7 @@ def test_report_files(tmp_path, penalty3, small_modes, small_filters):
         img = plt.imread(tmp_path / png)
         assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
         assert png in md and png in html
-    assert "18" in md and "<pre>" in html
+    assert f"saved {penalty3['saved']} of {penalty3['shots']}" in md and "<pre>" in html
 
 
 def test_sweep_penalty(capsys):

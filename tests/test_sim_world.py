@@ -22,10 +22,37 @@ def test_kicked_ball_stops_where_deceleration_says():
 
 def test_ball_at_post_rebounds():
     w = World(SimConfig())
-    w.place_ball(-2500.0, 700.0, -1500.0, 0.0)
+    post_y = w.field.goal_post_y_mm + w.field.post_radius_mm  # the post's centre
+    w.place_ball(-2500.0, post_y, -1500.0, 0.0)
     for _ in range(45):
         w.step(1 / 30)
     assert w.ball_v[0] > 0.0 and w.ball_xy[0] > -2900.0
+
+
+def test_goal_mouth_is_the_reports_140_cm():
+    """§5.2: the goal is 140 cm wide: a ball rolled just inside a post's inner edge scores."""
+    w = World(SimConfig())
+    inner = w.field.goal_post_y_mm - w.field.ball_radius_mm - 5.0
+    w.place_ball(-2500.0, inner, -1500.0, 0.0)
+    for _ in range(30):
+        w.step(1 / 30)
+    assert w.ball_in_goal(-1.0)
+
+
+@pytest.mark.parametrize("y0", [0.0, 400.0, 600.0])
+def test_rebounds_off_static_geometry_never_gain_speed(y0):
+    """Off posts, nets and walls the ball leaves at most as fast as elasticity allows."""
+    for x0 in np.arange(-2400.0, -1000.0, 100.0):
+        w = World(SimConfig())
+        w.place_ball(float(x0), y0, -2000.0, 0.0)
+        prev = w.ball_v
+        for _ in range(90):
+            w.step(1 / 30)
+            v = w.ball_v
+            if v[0] > 0.0:  # reversed in this frame
+                assert np.hypot(*v) <= np.hypot(*prev) * 0.8, (x0, y0, prev, v)
+                break
+            prev = v
 
 
 def test_fast_ball_does_not_tunnel_through_a_leg():

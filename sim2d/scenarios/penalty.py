@@ -4,12 +4,14 @@ Per shot i (rng = default_rng([seed, i, 2000])): the goalie is placed standing a
 of the goal (x = goal line + 80 mm) facing the field, the ball on the penalty spot, the
 kicker 350 mm behind it; ``/game`` goes ``set`` for 1 s (the behaviour resets its penalty
 block on it), then ``playing``; the kicker walks up and kicks at 1.5 s. The kick aims between
-the goalie and a post: side left/right with p = 1/2, target y = side * U(250, 550) mm on the
-goal line, speed U(1700, 2300) mm/s, direction noise N(0, 0.04 rad). Outcome: the aimed
+the goalie and a post: side left/right with p = 1/2, target y = side * U(200, 650) mm on the
+goal line (the goalie covers +-100 mm standing, the posts' inner edges are at +-700 mm),
+speed U(1700, 2300) mm/s, direction noise N(0, 0.04 rad). Outcome: the aimed
 direction from the goalie's view (where the launched ball would cross the goalie's line:
 centre if |y| <= 170 mm, the centre squat's half width), the goalie's first block action
 (``none`` if it never blocked), saved = the ball did not wholly cross the goal line between
-the posts within 6 s of the kick.
+the posts within 6 s of the kick; on_target = the launched line crosses the goal line
+between the posts (a wide shot is not a goal, so it counts as saved, and is reported as wide).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ SET_S = 1.0
 KICK_AT_S = 1.5
 TIMEOUT_S = 6.0
 CENTRE_HALF_WIDTH = 170.0
+AIM_MIN_MM, AIM_MAX_MM = 200.0, 650.0  # §5.2: "between the goalie and the goal posts"
 
 
 def stage(sim: Simulation, *, shots: int = 10, progress=None) -> list[dict]:
@@ -40,7 +43,7 @@ def stage(sim: Simulation, *, shots: int = 10, progress=None) -> list[dict]:
         rng = np.random.default_rng([sim.seed, i, 2000])
         sim.reseed(i)
         side = 1.0 if rng.random() < 0.5 else -1.0
-        ty = side * float(rng.uniform(250.0, 550.0))
+        ty = side * float(rng.uniform(AIM_MIN_MM, AIM_MAX_MM))
         speed = float(rng.uniform(1700.0, 2300.0))
         a = math.atan2(ty - spot[1], gx - spot[0]) + 0.04 * float(rng.standard_normal())
         vel = (speed * math.cos(a), speed * math.sin(a))
@@ -71,8 +74,11 @@ def stage(sim: Simulation, *, shots: int = 10, progress=None) -> list[dict]:
         goalie_x = gx + 80.0
         y_cross = spot[1] + (goalie_x - spot[0]) * math.tan(a - math.pi) if abs(math.cos(a)) > 1e-6 else 0.0
         aimed = "centre" if abs(y_cross) <= CENTRE_HALF_WIDTH else ("left" if y_cross > 0 else "right")
+        y_line = spot[1] + (gx - spot[0]) * math.tan(a - math.pi) if abs(math.cos(a)) > 1e-6 else 0.0
+        on_target = abs(y_line) < f.goal_post_y_mm
         out.append({"shot": i, "aimed": aimed, "aim_y_mm": round(y_cross, 1), "speed_mm_s": round(speed, 1),
-                    "goalie_action": block or "none", "saved": not scored, "kicked": kicked_at is not None})
+                    "goalie_action": block or "none", "saved": not scored, "on_target": on_target,
+                    "kicked": kicked_at is not None})
     return out
 
 
@@ -85,8 +91,10 @@ def summarise(trials: list[dict]) -> dict:
                     "dives": sum(t["goalie_action"].startswith("dive") for t in rows),
                     "squats": sum(t["goalie_action"] == "squat" for t in rows),
                     "saved": sum(t["saved"] for t in rows)}
-    return {"shots": len(trials), "saved": saved, "by_direction": table}
+    wide = sum(not t.get("on_target", True) for t in trials)
+    return {"shots": len(trials), "saved": saved, "wide": wide, "by_direction": table}
 
 
 def line(s: dict) -> str:
-    return f"penalty: saved {s['saved']}/{s['shots']}"
+    wide = f" ({s['wide']} wide)" if s.get("wide") else ""
+    return f"penalty: saved {s['saved']}/{s['shots']}{wide}"
