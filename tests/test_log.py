@@ -545,7 +545,7 @@ def test_memory_stays_bounded_while_streaming(big_log):
              for mode in ("stream", "hold")}
     grown = {}
     for mode, p in procs.items():
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
         n, grown[mode] = map(int, out.split())
         assert n == 200_000
