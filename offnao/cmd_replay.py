@@ -87,7 +87,12 @@ def run_replay(args) -> int:
     lines: list[str] = []
     if args.diff:
         lines += [d.line() for d in diffs]
-        lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones")
+        starts = _run_starts(diffs)
+        first = f"; they start at frames {', '.join(f'{r}:{f}' for r, f in starts[:8])}" if starts else ""
+        more = f" and {len(starts) - 8} more" if len(starts) > 8 else ""
+        lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones, "
+                     f"in {len(starts)} runs{first}{more} (robot:frame)")
+        out["diff"]["runs"] = [{"robot": r, "frame": f} for r, f in starts]
     if args.check:
         lines.append(rep.summary())
     lines.append(summary.line())
@@ -106,6 +111,18 @@ def run_replay(args) -> int:
     if args.serve:
         _wait_until_stopped()
     return status
+
+
+def _run_starts(diffs) -> list[tuple[int, int]]:
+    """(robot, frame) where each run of consecutive differing ticks begins: the points where
+    a what-if first diverges (the ticks after it follow a world that did not respond to the
+    new decision, since replay is open loop)."""
+    starts, last = [], {}
+    for d in diffs:
+        if last.get(d.robot) != d.frame - 1:
+            starts.append((d.robot, d.frame))
+        last[d.robot] = d.frame
+    return starts
 
 
 def _file_sinks(args, results: list) -> list[str]:

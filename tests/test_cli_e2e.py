@@ -45,6 +45,9 @@ def test_diff_lists_frames_and_counts(penalty_log):
     assert d["diff"]["differing_frames"] == len(d["diff"]["frames"])
     f = d["diff"]["frames"][0]
     assert f["logged_action"] != f["action"] or f["logged_state"] != f["state"]
+    runs = d["diff"]["runs"]
+    assert runs[0] == {"robot": f["robot"], "frame": f["frame"]}
+    assert 1 <= len(runs) <= len(d["diff"]["frames"])
     assert f["logged_reason"] and f["reason"]
 
 
