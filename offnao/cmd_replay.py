@@ -96,11 +96,11 @@ def run_replay(args) -> int:
     if args.check:
         lines.append(rep.summary())
     lines.append(summary.line())
-    lines += _file_sinks(args, results)
+    lines += _file_sinks(args, results, rp.config)
     if args.json:
         out["outputs"] = [l for l in lines if l.startswith("wrote ")]
     if args.spawn or args.serve:
-        url = _live(args, results)
+        url = _live(args, results, rp.config)
         lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)" if args.serve
                      else f"streaming to the native viewer at {url}")
         out["viewer"] = str(url)
@@ -125,13 +125,13 @@ def _run_starts(diffs) -> list[tuple[int, int]]:
     return starts
 
 
-def _file_sinks(args, results: list) -> list[str]:
+def _file_sinks(args, results: list, config=None) -> list[str]:
     lines = []
     if args.mcap:
         lines.append(f"wrote {args.mcap} (annotated log)")
     if args.rrd:
         from . import render
-        s = render.write_rrd(results, args.rrd, recording_name=args.log)
+        s = render.write_rrd(results, args.rrd, recording_name=args.log, config=config)
         lines.append(f"wrote {args.rrd} ({s})")
     if args.video:
         from .video import write_mp4
@@ -141,11 +141,11 @@ def _file_sinks(args, results: list) -> list[str]:
     return lines
 
 
-def _live(args, results: list):
+def _live(args, results: list, config=None):
     from . import render
     try:
         return render.stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
-                             recording_name=args.log)
+                             recording_name=args.log, config=config)
     except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
         raise UserError(str(e)) from None
 

@@ -40,7 +40,7 @@ def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     finally:
         ann.close()
     rrd = out / f"{stem}.rrd"
-    render.write_rrd(results, rrd, recording_name=stem)
+    render.write_rrd(results, rrd, recording_name=stem, config=rp.config)
     d = {"log": str(log), "rrd": str(rrd), "annotated": str(out / f"{stem}.annotated.mcap"),
          "replay": summary.to_dict(), "check_ok": rep.ok, "check": rep.summary()}
     if video:

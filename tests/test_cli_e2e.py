@@ -110,3 +110,15 @@ def test_demo_writes_its_outputs(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["penalty"]["check_ok"] and s["match"]["check_ok"]
     assert s["penalty"]["replay"]["ticks"] > 0
+
+
+def test_rrd_threshold_line_follows_the_config(penalty_log, tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "thr.rrd"
+    assert run("replay", penalty_log, "--rrd", rrd, "--set", "filters.mode_threshold=6.5").returncode == 0
+    values = set()
+    for c in RrdReader(str(rrd)).stream().to_chunks():
+        if str(c.entity_path).endswith("w/threshold") and not c.is_static:
+            values.update(v[0] for v in c.to_record_batch().column("Scalars:scalars").to_pylist())
+    assert values == {6.5}
