@@ -95,7 +95,9 @@ class Simulation:
         vx, vy = self.world.ball_v
         truth = {}
         for uid, rb in self.world.robots.items():
-            truth[uid] = r.TruthRobot(x_mm=rb.x, y_mm=rb.y, theta_rad=rb.theta, stance=rb.motion.stance)  # type: ignore[arg-type]
+            team = 1 if uid in self.scripted else 0  # scripted robots are the opponents
+            truth[uid] = r.TruthRobot(x_mm=rb.x, y_mm=rb.y, theta_rad=rb.theta,  # type: ignore[arg-type]
+                                      stance=rb.motion.stance, team=team)
         rec.truth(t_ns, r.TruthBall(x_mm=bx, y_mm=by, vx_mm_s=vx, vy_mm_s=vy), truth)
         self._physics(t)
         self.frame += 1
