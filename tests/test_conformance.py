@@ -15,7 +15,18 @@ import pytest
 from offnao.cli import main
 from replay.log import LogReader
 
-CONFORMANCE = Path(__file__).resolve().parents[2] / "shared" / "mcap-conformance"
+def _find_conformance() -> Path:
+    """../shared/mcap-conformance beside the checkout (CI lays shared/ beside its clone);
+    any ancestor's shared/ is accepted too."""
+    here = Path(__file__).resolve()
+    for parent in here.parents[1:]:
+        cand = parent / "shared" / "mcap-conformance"
+        if cand.is_dir():
+            return cand
+    return here.parents[2] / "shared" / "mcap-conformance"
+
+
+CONFORMANCE = _find_conformance()
 FILES = sorted(CONFORMANCE.glob("*/*.mcap")) if CONFORMANCE.is_dir() else []
 
 if not FILES:
