@@ -8,6 +8,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Iterable, Iterator, Optional
 
+import numpy as np
+
 from replay.frames import TickResult
 from replay.log import summary_counts
 
@@ -37,6 +39,11 @@ class ReplaySummary:
     modes: Counter = field(default_factory=Counter)
     sq_err_mm2: float = 0.0
     err_n: int = 0
+    # covariance health (§6.1: the report saw negative variances): smallest eigenvalue of
+    # either mode's covariance and smallest team-ball variance over every valid tick
+    min_eig: float = math.inf
+    min_team_var: float = math.inf
+    not_positive: int = 0
     _last: dict[int, tuple[str, str]] = field(default_factory=dict)
 
     def add(self, res: TickResult) -> None:
@@ -45,6 +52,14 @@ class ReplaySummary:
         ball = res.outputs.ball
         if ball.valid:
             self.modes[ball.mode] += 1
+            e = min(float(np.linalg.eigvalsh(np.asarray(ball.moving.cov))[0]),
+                    float(np.linalg.eigvalsh(np.asarray(ball.stationary.cov))[0]))
+            self.min_eig = min(self.min_eig, e)
+            self.not_positive += e <= 0.0
+        tb = res.outputs.team_ball
+        if tb.valid:
+            self.min_team_var = min(self.min_team_var, tb.var_mm2)
+            self.not_positive += tb.var_mm2 <= 0.0
             err = rel_error_mm(res)
             if err is not None and ball.frames_since_seen <= RECENT_FRAMES:
                 self.sq_err_mm2 += err * err
@@ -65,14 +80,26 @@ class ReplaySummary:
     def to_dict(self) -> dict:
         return {"ticks": self.ticks, "robots": sorted(self.robots), "actions": dict(self.actions),
                 "states": dict(self.states), "decision_changes": self.decision_changes,
-                "modes": dict(self.modes), "ball_rmse_mm": self.rmse_mm}
+                "modes": dict(self.modes), "ball_rmse_mm": self.rmse_mm,
+                "covariance": {"min_eigenvalue_mm2": _finite(self.min_eig),
+                               "min_team_var_mm2": _finite(self.min_team_var),
+                               "not_positive": self.not_positive}}
 
     def line(self) -> str:
         rmse = (f", ball RMSE {self.rmse_mm:.0f} mm vs truth (robot frame, over {self.err_n} ticks with "
                 f"the ball seen in the last {RECENT_FRAMES} frames)") if self.rmse_mm is not None else ""
         acts = ", ".join(f"{k} {v}" for k, v in self.actions.most_common(6))
+        cov = ""
+        if math.isfinite(self.min_eig):
+            cov = (f"; covariances positive definite on every tick (smallest eigenvalue "
+                   f"{self.min_eig:.3g} mm²)" if self.not_positive == 0 else
+                   f"; {self.not_positive} ticks with a non-positive variance")
         return (f"replayed {self.ticks} ticks of robots {sorted(self.robots)}; "
-                f"{self.decision_changes} decision changes ({acts}){rmse}")
+                f"{self.decision_changes} decision changes ({acts}){rmse}{cov}")
+
+
+def _finite(x: float) -> Optional[float]:
+    return x if math.isfinite(x) else None
 
 
 def progress(results: Iterable[TickResult], path: str, desc: str) -> Iterator[TickResult]:

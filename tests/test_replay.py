@@ -155,3 +155,14 @@ def test_annotated_export_keeps_unknown_topics_as_they_were(tmp_path):
     assert (s.name, s.encoding, s.data) == ("acme.Thing", "protobuf", b"syntax")
     assert c.message_encoding == "protobuf" and m.data == b"\x09"
     assert "/robot/1/ball" in got
+
+
+def test_summary_reports_covariance_health(minilog):
+    from offnao.summary import ReplaySummary
+
+    s = ReplaySummary()
+    for res in replay_file(minilog):
+        s.add(res)
+    cov = s.to_dict()["covariance"]
+    assert cov["not_positive"] == 0 and cov["min_eigenvalue_mm2"] > 0 and cov["min_team_var_mm2"] > 0
+    assert "covariances positive definite on every tick" in s.line()
