@@ -375,6 +375,11 @@ class LogReader:
         channels.update(summary.channels)
         for s in summary.schemas.values():
             self.stats.schemas[s.name] = s.encoding
+        try:  # metadata records before the first kept chunk would be jumped over
+            for md in SeekingReader(f).iter_metadata():
+                self.stats.metadata[md.name] = dict(md.metadata)
+        except Exception:  # noqa: BLE001 - no metadata index: the stream may still hold some
+            pass
         f.seek(first.chunk_start_offset)
         return self.start_ns, True
 

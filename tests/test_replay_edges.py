@@ -121,3 +121,15 @@ def test_cli_refuses_to_overwrite_the_input_and_unknown_robots(minilog, tmp_path
     assert p.returncode == 2 and "Traceback" not in p.stderr
     p = run("sim", "penalty", "--shots", 1, "--out", tmp_path / "no" / "dir" / "x.mcap")
     assert p.returncode == 2 and p.stderr.startswith("offnao: error:") and "Traceback" not in p.stderr
+
+
+def test_a_seeking_read_still_sees_the_format_metadata(tmp_path):
+    p = tmp_path / "chunks.mcap"
+    with LogWriter(p, chunk_size=1000) as w:  # many chunks: a start time jumps over most
+        for i in range(500):
+            w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=i, seen=False), i * 10)
+    t_mid = 4000
+    rd = LogReader(p, start_ns=t_mid)
+    msgs = list(rd)
+    assert msgs and min(m.log_time_ns for m in msgs) >= t_mid
+    assert rd.stats.metadata.get("offnao", {}).get("format_version") == "1"
