@@ -18,6 +18,8 @@ from filters.ball import observation
 from filters.config import FilterConfig
 from replay.replayer import Replayer
 
+from .truth import truth_ball_rel
+
 MOVING_MM_S = 50.0   # truth: the ball is moving when its speed exceeds this (issue 7)
 STILL_FRAMES = 15    # "still" = true speed <= 50 mm/s for at least this many frames (0.5 s)
 UNSTABLE = ("fallen", "getup", "dive_left", "dive_right")  # the robot is down: camera unusable
@@ -28,14 +30,11 @@ def series(path: str, cfg, robot: int = 1, peers: Sequence[Callable] = ()) -> di
     peer_rows: list[list[list[float]]] = [[] for _ in peers]
     raw_cfg = FilterConfig()
     for res in Replayer(path, cfg, robots={robot}):
-        if res.robot != robot or res.truth_ball is None or robot not in res.truth_robots:
+        truth = truth_ball_rel(res) if res.robot == robot else None
+        if truth is None:
             continue
-        tick, est = res.tick, res.outputs.ball
-        tb, tr = res.truth_ball, res.truth_robots[robot]
-        c, s = math.cos(tr.theta_rad), math.sin(tr.theta_rad)
-        dx, dy = tb.x_mm - tr.x_mm, tb.y_mm - tr.y_mm
-        tx, ty = c * dx + s * dy, -s * dx + c * dy
-        tvx, tvy = c * tb.vx_mm_s + s * tb.vy_mm_s, -s * tb.vx_mm_s + c * tb.vy_mm_s
+        tick, est, tb = res.tick, res.outputs.ball, res.truth_ball
+        tx, ty, tvx, tvy = truth
         obs = observation(tick.vision, 0.0, raw_cfg) if tick.vision.seen else None
         zx, zy, rxx, rxy, ryy = (obs[0][0], obs[0][1], obs[1][0, 0], obs[1][0, 1], obs[1][1, 1]) if obs else (math.nan,) * 5
         cov = est.cov

@@ -13,6 +13,8 @@ import numpy as np
 from replay.frames import TickResult
 from replay.log import summary_counts
 
+from .truth import truth_ball_rel
+
 
 RECENT_FRAMES = 10  # the ball error counts ticks whose ball was seen this recently
 
@@ -20,13 +22,11 @@ RECENT_FRAMES = 10  # the ball error counts ticks whose ball was seen this recen
 def rel_error_mm(res: TickResult) -> Optional[float]:
     """Distance between the robot-relative ball estimate and the true ball in the robot's
     true frame (so localisation error does not count), or None without truth."""
-    tb, tr = res.truth_ball, res.truth_robots.get(res.robot)
-    if tb is None or tr is None:
+    truth = truth_ball_rel(res)
+    if truth is None:
         return None
-    dx, dy = tb.x_mm - tr.x_mm, tb.y_mm - tr.y_mm
-    c, s = math.cos(tr.theta_rad), math.sin(tr.theta_rad)
     b = res.outputs.ball
-    return math.hypot(b.x_mm - (c * dx + s * dy), b.y_mm - (-s * dx + c * dy))
+    return math.hypot(b.x_mm - truth[0], b.y_mm - truth[1])
 
 
 @dataclass
