@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 import os
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
 from replay.annotate import AnnotatedWriter
-from replay.compare import check, decision_diffs
+from replay.compare import CheckReport, check, decision_diffs
 from replay.config import load_config
 from replay.replayer import Replayer
 
@@ -38,31 +39,48 @@ def _check_outputs(args) -> None:
             raise UserError(f"{out}: --{opt} would overwrite the log being replayed")
 
 
-def run_replay(args) -> int:
-    _check_outputs(args)
-    rp = make_replayer(args)
-    summary = ReplaySummary()
-    annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
-    keep = bool(args.rrd or args.spawn or args.serve or args.video)
-    results: list = []
-    diffs: list = []
+@dataclass
+class Pass:
+    """One replay of a log: the check against the logged outputs, the summary, and (when
+    asked for) the results kept for the renderers and the decision diffs."""
 
-    def first_pass():
-        for res in progress(rp.run(tap=annotated.group if annotated else None), args.log, "replay"):
+    check: CheckReport
+    summary: ReplaySummary
+    results: list = field(default_factory=list)
+    diffs: list = field(default_factory=list)
+
+
+def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter] = None,
+                keep: bool = False, diff: bool = False) -> Pass:
+    """Replay once, feeding the annotated export (closed at the end) as it goes."""
+    summary, results, diffs = ReplaySummary(), [], []
+
+    def feed():
+        for res in progress(rp.run(tap=annotated.group if annotated else None), rp.path, label):
             summary.add(res)
             if annotated:
                 annotated.results([res])
             if keep:
                 results.append(res)
-            if args.diff:
+            if diff:
                 diffs.extend(decision_diffs([res]))
             yield res
 
     try:
-        rep = check(first_pass())
+        rep = check(feed())
     finally:
         if annotated:
             annotated.close()
+    return Pass(rep, summary, results, diffs)
+
+
+def run_replay(args) -> int:
+    _check_outputs(args)
+    rp = make_replayer(args)
+    annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
+    keep = bool(args.rrd or args.spawn or args.serve or args.video)
+    done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff)
+    rep, summary, results, diffs = done.check, done.summary, done.results, done.diffs
     for line in rp.warnings.lines(args.log):
         warn(line)
     if args.robot:

@@ -13,11 +13,8 @@ import time
 from pathlib import Path
 
 from replay.annotate import AnnotatedWriter
-from replay.compare import check
 from replay.config import preset
 from replay.replayer import Replayer
-
-from .summary import ReplaySummary, progress
 
 PENALTY_SHOTS = 5
 MATCH_MINUTES = 0.5
@@ -25,24 +22,15 @@ MATCH_MINUTES = 0.5
 
 def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     from . import render
+    from .cmd_replay import replay_pass
     rp = Replayer(log, preset("physical"))
-    summary = ReplaySummary()
-    results = []
     ann = AnnotatedWriter(out / f"{stem}.annotated.mcap", source=log.name)
-    try:
-        def feed():
-            for res in progress(rp.run(tap=ann.group), str(log), f"replay {stem}"):
-                summary.add(res)
-                ann.results([res])
-                results.append(res)
-                yield res
-        rep = check(feed())
-    finally:
-        ann.close()
+    done = replay_pass(rp, label=f"replay {stem}", annotated=ann, keep=True)
+    rep, summary, results = done.check, done.summary, done.results
     rrd = out / f"{stem}.rrd"
     render.write_rrd(results, rrd, recording_name=stem, config=rp.config)
     d = {"log": str(log), "rrd": str(rrd), "annotated": str(out / f"{stem}.annotated.mcap"),
-         "replay": summary.to_dict(), "check_ok": rep.ok, "check": rep.summary()}
+         "replay": summary.to_dict(), "check_ok": rep.passed, "check": rep.summary()}
     if video:
         from .video import write_mp4
         mp4 = out / f"{stem}.mp4"
@@ -77,7 +65,7 @@ def run_demo(args) -> int:
               f"ball RMSE vs truth {rmse}; goalie actions: {acts}")
     print(f"wrote {out}/: penalty.mcap match.mcap *.annotated.mcap penalty.rrd match.rrd "
           f"penalty.mp4 summary.json ({report['seconds']} s)")
-    print("open a recording with: .venv/bin/rerun out/penalty.rrd")
+    print(f"open a recording with: .venv/bin/rerun {out / 'penalty.rrd'}")
     ok = report["penalty"]["check_ok"] and report["match"]["check_ok"]
     if not ok:
         print("demo: replay did not reproduce the online outputs exactly", file=sys.stderr)
