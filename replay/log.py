@@ -9,6 +9,7 @@ holds a whole log in memory.
 from __future__ import annotations
 
 import heapq
+import math
 import io
 import os
 import re
@@ -80,12 +81,18 @@ class LogWriter:
         return cid
 
     def write(self, topic: str, record: r.Record, log_time_ns: int) -> None:
+        """Write one record. A NaN or infinity anywhere in it is refused (ValueError): JSON
+        would carry it as null, which reads back as a different record or an invalid one."""
         rtype = type(record)
         name = r.schema_name(rtype)
         cid = self._channel(topic, name, schema_bytes(rtype))
+        data = self._encoder.encode(record)
+        if b"null" in data:  # NaN and inf encode as null; only then look closer
+            where = _non_finite(msgspec.to_builtins(record))
+            if where is not None:
+                raise ValueError(f"{topic}: {r.schema_name(rtype)} has a non-finite number at {where}")
         self._sequence += 1
-        self._writer.add_message(channel_id=cid, log_time=int(log_time_ns),
-                                 data=self._encoder.encode(record),
+        self._writer.add_message(channel_id=cid, log_time=int(log_time_ns), data=data,
                                  publish_time=int(log_time_ns), sequence=self._sequence)
 
     def write_raw(self, topic: str, schema_name: str, schema_data: bytes, data: bytes,
@@ -111,6 +118,23 @@ class LogWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _non_finite(x, path: str = "") -> Optional[str]:
+    """The dotted path of the first NaN or infinity in a builtins tree, else None."""
+    if isinstance(x, float):
+        return None if math.isfinite(x) else (path or "(value)")
+    if isinstance(x, dict):
+        for k, v in x.items():
+            w = _non_finite(v, f"{path}.{k}" if path else k)
+            if w:
+                return w
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            w = _non_finite(v, f"{path}[{i}]")
+            if w:
+                return w
+    return None
 
 
 # ------------------------------------------------------------------ reading

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import random
 import subprocess
 import sys
@@ -205,15 +206,22 @@ def test_null_for_a_float_is_invalid_and_counted(tmp_path):
     assert reader.stats.null_numbers == 1 and reader.stats.invalid == 1
 
 
-def test_nan_written_by_our_writer_reads_as_invalid_not_a_crash(tmp_path):
+@pytest.mark.parametrize("record, where", [
+    (r.Odometry(forward_mm=float("nan"), left_mm=0.0, turn_rad=0.0), "forward_mm"),
+    (r.VisionBall(frame=1, seen=True, distance_mm=float("inf"), heading_rad=0.0, camera="top"), "distance_mm"),
+    (r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=[[1.0, 0.0, 0.0], [0.0, float("nan"), 0.0],
+                                                          [0.0, 0.0, 1.0]]), "cov[1][1]"),
+])
+def test_our_writer_refuses_non_finite_numbers(tmp_path, record, where):
+    """JSON has no NaN: written, it would read back as null (an optional field silently None)."""
     path = tmp_path / "n.mcap"
     with LogWriter(path) as w:
-        w.write("/robot/1/odometry", r.Odometry(forward_mm=float("nan"), left_mm=0.0,
-                                                turn_rad=0.0), 1)
+        with pytest.raises(ValueError, match=re.escape(where)):
+            w.write("/robot/1/x", record, 1)
         w.write("/robot/1/odometry", ODO, 2)
+        w.write("/robot/1/vision/ball", r.VisionBall(frame=2, seen=False), 3)  # nulls that are None
     out, reader = read(path)
-    assert [m.status for m in out] == ["invalid", "ok"]
-    assert reader.stats.null_numbers == 1
+    assert [m.status for m in out] == ["ok", "ok"] and reader.stats.null_numbers == 0
 
 
 def test_message_on_an_undeclared_channel_is_invalid(tmp_path):
