@@ -25,6 +25,14 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out, write the PNG and free the figure (every plot ends this way)."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def _field(ax, half: bool = True) -> None:
     for line in SPL2011.lines():
         xs, ys = zip(*line)
@@ -60,10 +68,7 @@ def plot_error_over_time(d: dict, path: Path) -> Optional[Path]:
                 ax.axvspan(t[i] - 1 / 60, t[i] + 1 / 60, color="0.85", lw=0, zorder=0)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Ball position error vs truth, first penalty log (grey: goalie down)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_mode_timeline(d: dict, path: Path) -> Optional[Path]:
@@ -88,10 +93,7 @@ def plot_mode_timeline(d: dict, path: Path) -> Optional[Path]:
         ax.set_title(f"mode (up = moving), first patrol log, stance distance bias "
                      f"{'on' if key == 'bias' else 'off'} (grey: goalie sitting/squatting)", fontsize=9)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_goalie_positions(d: dict, path: Path) -> Optional[Path]:
@@ -115,10 +117,7 @@ def plot_goalie_positions(d: dict, path: Path) -> Optional[Path]:
         ax.plot([], [], "s", color=col, label=f"{c} ({d.get(c, 0)})")
     ax.legend(loc="upper right", fontsize=7)
     ax.set_title(f"Patrol: goalie pose (arrow) and ball (circle) after 12 s, {d['trials']} trials")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_save_map(d: dict, path: Path) -> Optional[Path]:
@@ -149,10 +148,7 @@ def plot_save_map(d: dict, path: Path) -> Optional[Path]:
     ax.set_ylabel("shot speed (mm/s)")
     ax.legend(fontsize=7, loc="upper right", ncol=2)
     ax.set_title(f"Penalty save map: {d['saved']}/{d['shots']} saved (blue band: centre squat)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 PLOTS = (("filters", "error_over_time.png", plot_error_over_time, "Ball position error over time"),

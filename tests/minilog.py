@@ -84,3 +84,21 @@ def write_minilog(path: Path, frames: int = 150, seed: int = 3, cfg: PipelineCon
                 if f % 6 == 0:  # 5 Hz broadcast, arrives next frame
                     inbox[3 - n].append(_rt(out.packet))
     return path
+
+
+def export_annotated(replayer, out: Path, **kw) -> Path:
+    """Replay into an annotated log the way `offnao replay --mcap` does."""
+    from replay.annotate import AnnotatedWriter
+    w = AnnotatedWriter(out, **kw)
+    for res in replayer.run(tap=w.group):
+        w.results([res])
+    w.close()
+    return out
+
+
+def topic_counts(path: Path) -> dict[str, int]:
+    from replay.log import LogReader
+    counts: dict[str, int] = {}
+    for m in LogReader(path):
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return counts

@@ -13,7 +13,7 @@ from replay.config import load_config
 from replay.log import LogReader, LogWriter
 from replay.replayer import Replayer, replay_file
 
-from minilog import FRAME_NS, write_minilog
+from minilog import export_annotated, topic_counts, write_minilog
 
 
 @pytest.fixture(scope="module")
@@ -110,17 +110,10 @@ def test_team_recomputed_mode_uses_sender_recomputed_packets(minilog):
 
 
 def test_annotated_export_round_trips(minilog, tmp_path):
-    from replay.annotate import AnnotatedWriter
     out = tmp_path / "ann.mcap"
     cfg = load_config(overrides=["behaviour.dive_distance_mm=1"])
-    rp = Replayer(minilog, cfg)
-    w = AnnotatedWriter(out)
-    for res in rp.run(tap=w.group):
-        w.results([res])
-    w.close()
-    topics = {}
-    for m in LogReader(out):
-        topics[m.topic] = topics.get(m.topic, 0) + 1
+    export_annotated(Replayer(minilog, cfg), out)
+    topics = topic_counts(out)
     assert topics["/robot/1/behaviour"] == 150
     assert topics["/robot/1/vision/ball"] == 150
     assert topics.get("/logged/robot/1/behaviour", 0) > 0  # the logged decisions that differ
@@ -133,8 +126,6 @@ def test_annotated_export_keeps_unknown_topics_as_they_were(tmp_path):
     """Unknown channels are copied with their schema (or none) and message encoding."""
     from mcap.reader import make_reader
 
-    from replay.annotate import AnnotatedWriter
-
     src, out = tmp_path / "src.mcap", tmp_path / "out.mcap"
     with LogWriter(src) as w:
         w.write(tp.robot_topic(1, "info"), r.RobotInfo(player=1, team=0, role="striker"), 0)
@@ -143,10 +134,7 @@ def test_annotated_export_keeps_unknown_topics_as_they_were(tmp_path):
         w.write_raw("/foreign", "acme.Thing", b"syntax", b"\x09", 6, schema_encoding="protobuf",
                     message_encoding="protobuf")
         w.write(tp.robot_topic(1, "vision/ball"), r.VisionBall(frame=0, seen=False), 10)
-    wr = AnnotatedWriter(out)
-    for res in Replayer(src).run(tap=wr.group):
-        wr.results([res])
-    wr.close()
+    export_annotated(Replayer(src), out)
     with open(out, "rb") as f:
         got = {c.topic: (s, c, m) for s, c, m in make_reader(f).iter_messages()}
     s, c, m = got["/camera/raw"]

@@ -13,14 +13,13 @@ import pytest
 from offnao.expr import Expr, ExprError
 from replay import records as r
 from replay import topics as tp
-from replay.annotate import AnnotatedWriter
 from replay.compare import check, first_difference
 from replay.config import load_config
 from replay.log import LogReader, LogWriter
 from replay.replayer import Replayer, replay_file
 from replay.ticks import MAX_HELD_PACKETS
 
-from minilog import write_minilog
+from minilog import export_annotated, topic_counts, write_minilog
 
 OFFNAO = str(Path(sys.executable).with_name("offnao"))
 
@@ -77,15 +76,8 @@ def test_team_recomputed_steps_teammates_even_when_one_robot_is_selected(minilog
 
 
 def test_annotated_export_of_one_robot_keeps_the_others_logged_outputs(tmp_path, minilog):
-    out = tmp_path / "one.mcap"
-    rp = Replayer(minilog, robots={1})
-    w = AnnotatedWriter(out, replayed={1})
-    for res in rp.run(tap=w.group):
-        w.results([res])
-    w.close()
-    counts = {}
-    for m in LogReader(out):
-        counts[m.topic] = counts.get(m.topic, 0) + 1
+    counts = topic_counts(export_annotated(Replayer(minilog, robots={1}), tmp_path / "one.mcap",
+                                           replayed={1}))
     assert counts["/robot/2/ball"] == 150 and counts["/robot/1/ball"] == 150
 
 
