@@ -10,7 +10,7 @@ from replay import records as r
 from replay import topics as tp
 from replay.compare import check, decision_diffs, first_difference
 from replay.config import load_config
-from replay.log import LogReader, LogWriter
+from replay.log import LogWriter
 from replay.replayer import Replayer, replay_file
 
 from minilog import export_annotated, topic_counts, write_minilog
