@@ -28,6 +28,8 @@ browser:
 	    else echo "no apt-get (or not root): the browser test will skip"; fi; }
 
 test: $(STAMP) browser
+	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

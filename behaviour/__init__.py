@@ -3,9 +3,9 @@
 Pure steps (no I/O, clock, globals or randomness): see docs/behaviour.md.
 """
 
-from .config import BehaviourConfig, behaviour_preset
-from .goalie import GoalieMemory, goalie_step
-from .striker import StrikerCommand, StrikerMemory, striker_step
+from behaviour.config import BehaviourConfig, behaviour_preset
+from behaviour.goalie import GoalieMemory, goalie_step
+from behaviour.striker import StrikerCommand, StrikerMemory, striker_step
 
 __all__ = ["BehaviourConfig", "behaviour_preset", "GoalieMemory", "goalie_step",
            "StrikerCommand", "StrikerMemory", "striker_step"]

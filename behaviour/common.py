@@ -7,13 +7,12 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-from replay.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
-from replay.tick import Tick
-
-from .config import BehaviourConfig
-from .localise import localised, pose_sd
-from .regions import to_robot
-from .striker import StrikerMemory
+from behaviour.config import BehaviourConfig
+from behaviour.localise import localised, pose_sd
+from behaviour.regions import to_robot
+from behaviour.striker import StrikerMemory
+from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
+from replay.core.tick import Tick
 
 HEAD_YAW_LIMIT_RAD = 2.0857             # Nao head yaw range, for the yaw hints
 POSTURES = ("stand", "sit", "tall")     # the stance changes the dwell applies to (§6.3)

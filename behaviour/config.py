@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class BehaviourConfig:
+    field: str = "spl2011"                 # §4.1.2/§4.1.4 (ours): the field geometry preset the goal is on
     # ------------------------------------------------------------ field (§4.1.2, §4.1.4)
     goal_line_x_mm: float = -3000.0        # §4.1.2/§4.1.4: "the goal is set at -3000"
     goal_post_y_mm: float = 700.0          # 2011 SPL goal 1400 mm wide (§5.2): posts at +-700

@@ -21,18 +21,25 @@ import math
 from dataclasses import replace
 from typing import Any, Optional
 
-from replay.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
-from replay.tick import Tick
-
-from .common import (NOT_READY, POSTURES, GoalieMemory, View, apply_dwell, decision,
-                     pick_camera, track_head, walk_to)
-from .config import BehaviourConfig
-from .intercept import Confirmed, confirm_block, intercept_field, intercept_robot
-from .localise import localise_trigger
-from .penalty import penalty_step
-from .regions import (ball_heading_deg, between_posts, classify_region, in_box, region_target,
-                      to_field, wrap)
-from .striker import striker_step
+from behaviour.common import (
+    NOT_READY,
+    POSTURES,
+    GoalieMemory,
+    View,
+    apply_dwell,
+    decision,
+    pick_camera,
+    track_head,
+    walk_to,
+)
+from behaviour.config import BehaviourConfig
+from behaviour.intercept import Confirmed, confirm_block, intercept_field, intercept_robot
+from behaviour.localise import localise_trigger
+from behaviour.penalty import penalty_step
+from behaviour.regions import ball_heading_deg, between_posts, classify_region, in_box, region_target, to_field, wrap
+from behaviour.striker import striker_step
+from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
+from replay.core.tick import Tick
 
 __all__ = ["GoalieMemory", "goalie_step"]
 
@@ -59,11 +66,12 @@ def goalie_step(memory: Optional[GoalieMemory], tick: Tick, ball: BallEstimate, 
 
 
 class _Step:
-    __slots__ = ("m", "tick", "v", "cfg", "upd", "head", "now", "_poi")
+    __slots__ = ("m", "tick", "v", "cfg", "upd", "head", "now", "_poi", "note")
 
     def __init__(self, m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig, upd: dict[str, Any]):
         self.m, self.tick, self.v, self.cfg, self.upd, self.now = m, tick, v, cfg, upd, v.now
         self._poi: Optional[float] = None
+        self.note = ""                          # an event of this tick the decision must mention
         if v.source is not None:
             self.head = track_head(cfg, v, upd["camera"])
         else:
@@ -73,7 +81,8 @@ class _Step:
             **kw: Any) -> tuple[GoalieMemory, GoalieDecision]:
         action, extra, posture, since = apply_dwell(self.cfg, self.m, action, self.now)
         mem = replace(self.m, state=state, posture=posture, posture_since_ns=since, **self.upd)
-        return mem, decision(self.tick, state, action, reason + extra, head or self.head, **kw)
+        note = f"; {self.note}" if self.note else ""
+        return mem, decision(self.tick, state, action, reason + extra + note, head or self.head, **kw)
 
     def _reset_block(self) -> None:
         self.upd.update(confirm_action=None, confirm_count=0, block_action=None, block_ns=None)
@@ -86,7 +95,7 @@ class _Step:
             self._reset_block()
             upd.update(attacking=False, striker=None, localise_start_ns=None, localise_rule=0)
             if g.state == "ready":
-                return self.reposition(f"game state ready", force=True)
+                return self.reposition("game state ready", force=True)
             st = "track_ball" if v.source else "find_ball"
             return self.out(st, "stand", f"game state {g.state}: stand still"
                             + (f", track the {v.source} ball" if v.source else ", head scan"))
@@ -234,6 +243,7 @@ class _Step:
                                 f"localise (rule {m.localise_rule}): scan {el:.2f} s < {cfg.localise_scan_s:g} s, "
                                 f"{side} post first; {v.loc_why}", head)
             upd.update(localise_start_ns=None, localise_rule=0)
+            self.note = end                     # said by whichever rule decides this tick
             return None
         patrolling = v.source is not None and v.fx < cfg.far_half_x_mm
         reached = m.region is not None and m.region == m.ball_region

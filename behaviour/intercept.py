@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-from .config import BehaviourConfig
-from .regions import to_field, to_robot
+from behaviour.config import BehaviourConfig
+from behaviour.regions import to_field, to_robot
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-from replay.records import RobotPose
-
-from .config import BehaviourConfig
+from behaviour.config import BehaviourConfig
+from replay.core.records import RobotPose
 
 
 def pose_sd(pose: Optional[RobotPose]) -> tuple[float, float]:

@@ -6,12 +6,11 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from replay.records import GoalieDecision, HeadCommand
-from replay.tick import Tick
-
-from .common import NOT_READY, GoalieMemory, View, apply_dwell, decision, track_head
-from .config import BehaviourConfig
-from .intercept import confirm_block, intercept_field, intercept_robot
+from behaviour.common import NOT_READY, GoalieMemory, View, apply_dwell, decision, track_head
+from behaviour.config import BehaviourConfig
+from behaviour.intercept import confirm_block, intercept_field, intercept_robot
+from replay.core.records import GoalieDecision, HeadCommand
+from replay.core.tick import Tick
 
 
 def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-from .config import BehaviourConfig
+from behaviour.config import BehaviourConfig
 
 REGIONS = ("left", "centre", "right")
 

@@ -24,10 +24,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Optional
 
-from replay.records import WalkCommand
-
-from .config import BehaviourConfig
-from .regions import to_robot, wrap
+from behaviour.config import BehaviourConfig
+from behaviour.regions import to_robot, wrap
+from replay.core.records import WalkCommand
 
 _HYST_DEG = 20.0
 _FAR_MM = 400.0  # further than this from the line-up point: turn towards it while walking

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 
 def run() -> list[str]:
-    from behaviour import testkit as k
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import goalie_kit as k  # the tests' input builders
+
     from behaviour.config import behaviour_preset
     from behaviour.goalie import goalie_step
 

@@ -10,8 +10,8 @@ import time
 
 
 def run() -> list[str]:
-    from offnao.eval_exec import EvalOptions
-    from offnao.evaluate import run_experiment
+    from offnao.eval.experiments import run_experiment
+    from offnao.eval.runner import EvalOptions
 
     out = []
     for name, n, key in (("penalty", 12, "saved"), ("patrol", 12, "correct")):

@@ -27,8 +27,8 @@ def run() -> list[str]:
     from filters import ball as b
     from filters.ball import ball_step
     from filters.config import filter_preset
-    from filters.synth import trajectory
     from filters.ukf import UnscentedKalmanFilter
+    from offnao.eval.synth import trajectory
 
     cfg = filter_preset("physical")
     ticks, _ = trajectory("kicked", 1, seconds=20.0, cfg=cfg)
@@ -65,7 +65,8 @@ def run() -> list[str]:
     rows = [("ball_step (full model, both modes)", _best(full) / n)]
     rows.append(("filters.ukf x2 (bare predict+update)", _best(filters_pair(ours)) / n))
     try:
-        from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter as FUKF
+        from filterpy.kalman import MerweScaledSigmaPoints
+        from filterpy.kalman import UnscentedKalmanFilter as FUKF
 
         def single(f):
             return lambda x, *a, **k: f(np.asarray(x)[None, :], *a, **k)[0]

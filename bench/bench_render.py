@@ -18,8 +18,8 @@ def run() -> list[str]:
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     import synthetic
 
-    from offnao.render import write_rrd
-    from offnao.video import write_mp4
+    from offnao.sinks.rerun.rrd import write_rrd
+    from offnao.sinks.video import write_mp4
 
     results = synthetic.make_results(TICKS // 2)
     lines = []

@@ -9,17 +9,17 @@ from pathlib import Path
 
 
 def run() -> list[str]:
-    from replay.log import LogReader
-    from replay.replayer import Replayer
-    from sim2d.run import run_scenario
+    from offnao.pipeline import open_replay
+    from offnao.pipeline.simulate import simulate
+    from replay.io.reader import LogReader
 
     with tempfile.TemporaryDirectory() as d:
         log = Path(d) / "match.mcap"
         t0 = time.perf_counter()
-        res = run_scenario("match", seed=1, out=log, minutes=1.0)
+        res = simulate("match", seed=1, out=log, minutes=1.0)
         sim_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        n = sum(1 for _ in Replayer(log))
+        n = sum(1 for _ in open_replay(log))
         rep_s = time.perf_counter() - t0
         tracemalloc.start()
         msgs = sum(1 for _ in LogReader(log))

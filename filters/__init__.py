@@ -9,10 +9,10 @@ Public API (docs/interfaces.md, docs/filters.md):
   ``team_packet(tick, own, cfg) -> TeamPacket``
 """
 
-from .ball import BallState, ball_step
-from .config import FilterConfig, filter_preset
-from .team import TeamState, team_packet, team_step
-from .ukf import UnscentedKalmanFilter
+from filters.ball import BallState, ball_step
+from filters.config import FilterConfig, filter_preset
+from filters.team import TeamState, team_packet, team_step
+from filters.ukf import UnscentedKalmanFilter
 
 __all__ = ["BallState", "FilterConfig", "TeamState", "UnscentedKalmanFilter", "ball_step",
            "filter_preset", "team_packet", "team_step"]

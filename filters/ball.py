@@ -22,11 +22,10 @@ from typing import Optional
 
 import numpy as np
 
-from replay import records as r
-from replay.tick import Tick
-
-from . import ukf
-from .config import FilterConfig
+from filters import ukf
+from filters.config import FilterConfig
+from replay.core import records as r
+from replay.core.tick import Tick
 
 
 @dataclass(frozen=True)

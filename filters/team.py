@@ -20,10 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from replay import records as r
-from replay.tick import Tick
-
-from .config import FilterConfig
+from filters.config import FilterConfig
+from replay.core import records as r
+from replay.core.tick import Tick
 
 
 @dataclass(frozen=True)

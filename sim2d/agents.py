@@ -2,7 +2,7 @@
 
 ``OurRobot`` is one of our team's robots: body, head, odometer, localisation, vision, and the
 pipeline state. Every frame it senses (records written, Tick built), runs the pipeline
-(``replay.pipeline.step``), broadcasts, and hands the outputs to its controller, which
+(the step the simulation was handed), broadcasts, and hands the outputs to its controller, which
 turns them into motion requests, a walk offset and a head command:
 
 - ``GoalieControl``: the pipeline's ``GoalieDecision`` drives the body (closed loop).
@@ -23,11 +23,10 @@ from typing import Optional
 
 import numpy as np
 
-from replay import records as r
-
-from .bodies import RobotBody
-from .localisation import Localisation
-from .sensors import Head, Odometer, Vision, scan_yaw, track_pitch
+from replay.core import records as r
+from sim2d.bodies import RobotBody
+from sim2d.localisation import Localisation
+from sim2d.sensors import Head, Odometer, Vision, scan_yaw, track_pitch
 
 KICK_SPEED_FORWARD = 2200.0   # mm/s, the body's kicks (goalie's clearances, our field players)
 KICK_SPEED_SIDE = 1500.0
@@ -252,7 +251,7 @@ class StrikerControl:
             return
         p = tick.pose
         sd = math.sqrt(p.cov[0][0] + p.cov[1][1])
-        self.memory, cmd = striker_step(self.memory, p, bxy, bv, self.target, robot.sim.pipeline_cfg.behaviour,
+        self.memory, cmd = striker_step(self.memory, p, bxy, bv, self.target, robot.sim.skill_cfg,
                                         pose_sd_mm=sd)
         m = robot.body.motion
         if cmd.kick and m.can_walk:

@@ -14,8 +14,8 @@ in the robot frame (x forward, y left), from §4.2 and §5.2 of the report:
 
 Transitions are piecewise-linear between keyframes over a duration; during one the robot
 accepts no new motion request, except that a block (dive, squat) cuts a posture change
-(stand/sit/tall) short, starting from the current intermediate footprint. The centre squat returns to the sit either ``naive`` (feet
-slide together) or ``foot_forward`` (§4.2.1: one foot first moves forward and inwards,
+(stand/sit/tall) short, starting from the current intermediate footprint. The centre squat
+returns to the sit either ``naive`` (feet slide together) or ``foot_forward`` (§4.2.1: one foot first moves forward and inwards,
 sweeping the ball out of the pocket, then both feet close).
 """
 
@@ -27,7 +27,7 @@ from typing import Optional
 
 import pymunk
 
-from .config import BodyConfig
+from sim2d.config import BodyConfig
 
 ROBOT_CATEGORY = 0b10
 BALL_CATEGORY = 0b01

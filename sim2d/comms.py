@@ -14,9 +14,8 @@ import heapq
 
 import numpy as np
 
-from replay import records as r
-
-from .config import FPS, CommsConfig
+from replay.core import records as r
+from sim2d.config import FPS, CommsConfig
 
 
 class Network:

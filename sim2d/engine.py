@@ -17,27 +17,29 @@ was sent. Frame k, at log time t_k:
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
-from replay import records as r
-
-from .agents import KICK_REACH, OurRobot, ScriptedRobot
-from .comms import Network
-from .config import FPS, SimConfig, frame_time_ns
-from .recorder import Recorder
-from .world import World
+from behaviour.config import BehaviourConfig
+from replay.core import records as r
+from sim2d.agents import KICK_REACH, OurRobot, ScriptedRobot
+from sim2d.comms import Network
+from sim2d.config import FPS, SimConfig, frame_time_ns
+from sim2d.recorder import Recorder
+from sim2d.world import World
 
 OPPONENT_TRUTH_OFFSET = 5   # opponent player p (team 1) is logged as /truth/robot/(5 + p)
 
 
 class Simulation:
-    def __init__(self, cfg: SimConfig, pipeline_cfg, recorder: Recorder, seed: int,
-                 pipeline_step: Optional[Callable] = None) -> None:
-        if pipeline_step is None:
-            from replay.pipeline import step as pipeline_step  # lazy: needs filters/ and behaviour/
-        self.pipeline_step = pipeline_step
+    def __init__(self, cfg: SimConfig, step: Callable, step_config: Any, recorder: Recorder,
+                 seed: int, skill_config: Optional[BehaviourConfig] = None) -> None:
+        """``step(state, tick, step_config) -> (state, Outputs)`` runs on each of our robots
+        (it is handed over, never imported); ``skill_config`` is the striker skill's config
+        for the scripted players and our field players (default ``BehaviourConfig()``)."""
+        self.pipeline_step = step
         self.cfg = cfg
-        self.pipeline_cfg = pipeline_cfg
+        self.pipeline_cfg = step_config
+        self.skill_cfg = skill_config if skill_config is not None else BehaviourConfig()
         self.recorder = recorder
         self.seed = seed
         self.world = World(cfg)

@@ -19,10 +19,9 @@ import math
 
 import numpy as np
 
-from replay.field import FieldGeometry
-
-from .config import LocalisationConfig, VisionConfig
-from .sensors import camera_height, in_view
+from replay.core.field import FieldGeometry
+from sim2d.config import LocalisationConfig, VisionConfig
+from sim2d.sensors import camera_height, in_view
 
 
 def landmarks(f: FieldGeometry) -> np.ndarray:

@@ -16,11 +16,11 @@ from typing import Optional, Union
 
 import msgspec
 
-from replay import records as r
-from replay import topics as tp
-from replay.log import LogWriter
-from replay.schemas import schema_bytes
-from replay.tick import Tick
+from replay.core import records as r
+from replay.core import topics as tp
+from replay.core.schemas import schema_bytes
+from replay.core.tick import Tick
+from replay.io.writer import LogWriter
 
 _ENC = msgspec.json.Encoder()
 _DECODERS: dict[type, msgspec.json.Decoder] = {}

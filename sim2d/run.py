@@ -5,14 +5,21 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Callable, Optional, Union
 
-from .config import SimConfig, with_overrides
-from .engine import Simulation
-from .recorder import Recorder
-from .scenarios import PARAMS, SCENARIOS, expected_frames
+from behaviour.config import BehaviourConfig
+from sim2d.config import SimConfig, with_overrides
+from sim2d.engine import Simulation
+from sim2d.recorder import Recorder
+from sim2d.scenarios import PARAMS, SCENARIOS, expected_frames
+
+StepFn = Callable[[Any, Any, Any], Any]
+
+
+def _no_step(state: Any, tick: Any, config: Any) -> Any:
+    raise RuntimeError("this scenario runs no pipeline")
 
 
 @dataclass
@@ -42,13 +49,19 @@ class ScenarioResult:
         return json.loads(json.dumps(asdict(self), default=float))
 
 
-def run_scenario(name: str, *, seed: int, out: Union[str, Path], progress: bool = False,
-                 preset: str = "physical", field: str = "spl2011", sim_config: Optional[SimConfig] = None,
-                 pipeline_config=None, pipeline_step=None, **params: Any) -> ScenarioResult:
+def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[StepFn],
+                 step_config: Any, skill_config: Optional[BehaviourConfig] = None,
+                 progress: bool = False, preset: str = "physical", field: str = "spl2011",
+                 sim_config: Optional[SimConfig] = None, **params: Any) -> ScenarioResult:
     """Run scenario ``name`` (penalty: shots; patrol: trials; squat: variant; teamball:
-    seconds; match: minutes). ``sim_config`` overrides the world/sensor model (its field is
-    replaced by ``field``); ``pipeline_config`` the pipeline config (default
-    ``replay.config.preset(preset)``). Ctrl-C stops the run and still closes the log."""
+    seconds; match: minutes) with our robots running ``step(state, tick, step_config)``.
+
+    The simulator never chooses the step: it is handed one (``offnao.pipeline.simulate``
+    hands it the composed pipeline). ``skill_config`` drives the scripted players' striker
+    skill (default ``BehaviourConfig()``); ``preset`` is only recorded in the log's metadata.
+    ``sim_config`` overrides the world/sensor model (its field is replaced by ``field``).
+    The squat scenario runs no pipeline (``step`` may be None). Ctrl-C stops the run and
+    still closes the log."""
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})")
     allowed = PARAMS[name]
@@ -57,14 +70,12 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], progress: bool 
         raise ValueError(f"scenario {name!r} takes {', '.join(allowed)}, not {', '.join(sorted(bad))}")
     p = {**allowed, **params}
     cfg = with_overrides(sim_config or SimConfig(), field=field)
-    if pipeline_config is None and name != "squat":
-        from replay.config import preset as load_preset
-        pipeline_config = load_preset(preset)
+    if step is None and name != "squat":
+        raise ValueError(f"scenario {name!r} needs a pipeline step")
     meta = {"source": "sim2d", "scenario": name, "seed": str(seed), "preset": preset, "field": field,
             "params": json.dumps(p, sort_keys=True)}
     rec = Recorder(out, metadata=meta)
-    step = pipeline_step if pipeline_step is not None or name != "squat" else (lambda *a: None)
-    sim = Simulation(cfg, pipeline_config, rec, seed, pipeline_step=step)
+    sim = Simulation(cfg, step or _no_step, step_config, rec, seed, skill_config=skill_config)
     bar = None
     if progress and sys.stderr.isatty():
         from tqdm import tqdm

@@ -22,7 +22,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .config import BodyConfig, CameraConfig, OdometryConfig, VisionConfig
+from sim2d.config import BodyConfig, CameraConfig, OdometryConfig, VisionConfig
 
 # top-camera height above the ground per stance (mm); the bottom camera is 45 mm lower
 CAMERA_HEIGHT = {"stand": 460.0, "walk": 460.0, "kick": 450.0, "tall": 510.0, "sit": 330.0,

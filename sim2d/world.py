@@ -15,10 +15,9 @@ from typing import Iterable, Optional
 
 import pymunk
 
-from replay.field import FIELDS, FieldGeometry
-
-from .bodies import BALL_CATEGORY, ROBOT_CATEGORY, STATIC_CATEGORY, RobotBody
-from .config import SimConfig
+from replay.core.field import FIELDS, FieldGeometry
+from sim2d.bodies import BALL_CATEGORY, ROBOT_CATEGORY, STATIC_CATEGORY, RobotBody
+from sim2d.config import SimConfig
 
 
 class World:

@@ -12,11 +12,12 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
-from replay import records as r
-from replay import topics as tp
-from replay.log import LogWriter, decode
-from replay.pipeline import PipelineConfig, step
-from replay.tick import Tick
+from offnao.pipeline.step import PipelineConfig, step
+from replay.core import records as r
+from replay.core import topics as tp
+from replay.core.tick import Tick
+from replay.io.reader import decode
+from replay.io.writer import LogWriter
 
 FRAME_NS = 33_333_333
 
@@ -88,7 +89,7 @@ def write_minilog(path: Path, frames: int = 150, seed: int = 3, cfg: PipelineCon
 
 def export_annotated(replayer, out: Path, **kw) -> Path:
     """Replay into an annotated log the way `offnao replay --mcap` does."""
-    from replay.annotate import AnnotatedWriter
+    from replay.io.annotate import AnnotatedWriter
     w = AnnotatedWriter(out, **kw)
     for res in replayer.run(tap=w.group):
         w.results([res])
@@ -97,7 +98,7 @@ def export_annotated(replayer, out: Path, **kw) -> Path:
 
 
 def topic_counts(path: Path) -> dict[str, int]:
-    from replay.log import LogReader
+    from replay.io.reader import LogReader
     counts: dict[str, int] = {}
     for m in LogReader(path):
         counts[m.topic] = counts.get(m.topic, 0) + 1

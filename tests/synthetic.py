@@ -8,15 +8,12 @@ depend on what the pipeline computes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Optional
 
-from replay import records as r
-from replay.tick import Tick
-
-from replay.frames import TickResult
-from replay.pipeline import Outputs
-
+from offnao.pipeline.step import Outputs
+from replay.core import records as r
+from replay.core.outputs import TickResult
+from replay.core.tick import Tick
 
 POSES = {1: (-2800.0, 0.0, 0.0), 2: (300.0, 600.0, math.pi * 0.9)}
 ROLES = {1: "goalie", 2: "striker"}

@@ -8,15 +8,16 @@ import math
 import msgspec
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from filters import ball as b
 from filters import ukf
 from filters.ball import ball_step
 from filters.config import SEED_FRICTION_PER_S, FilterConfig, filter_preset
-from filters.synth import trajectory
-from replay import records as r
-from replay.tick import Tick
+from offnao.eval.synth import trajectory
+from replay.core import records as r
+from replay.core.tick import Tick
 
 PHYS = filter_preset("physical")
 SEED = filter_preset("seed")
@@ -56,7 +57,7 @@ def test_presets():
 
 def test_override_through_replay_config():
     pytest.importorskip("behaviour.config")
-    from replay.config import load_config
+    from offnao.pipeline.config import load_config
     cfg = load_config("physical", overrides=["filters.mode_threshold=0.01", "filters.head_compensation=false"])
     assert cfg.filters.mode_threshold == 0.01 and cfg.filters.head_compensation is False
 

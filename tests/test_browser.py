@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offnao import draw
+from offnao.sinks import shapes as draw
 
 pytestmark = pytest.mark.browser
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from replay.config import load_config, preset
-from replay.errors import ConfigError
+from offnao.pipeline.config import load_config, preset
+from replay.core.errors import ConfigError
 
 
 def test_presets_differ_where_the_report_does():

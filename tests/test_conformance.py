@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from offnao.cli import main
-from replay.log import LogReader
+from offnao.cli.main import main
+from replay.io.reader import LogReader
+
 
 def _find_conformance() -> Path:
     """../shared/mcap-conformance beside the checkout (CI lays shared/ beside its clone);

@@ -7,9 +7,9 @@ import pytest
 
 pytest.importorskip("behaviour.goalie")
 
-from offnao.cli import main
-from offnao.eval_exec import EvalOptions, trial_seed
-from offnao.evaluate import public, run_experiment, table
+from offnao.cli.main import main
+from offnao.eval.experiments import public, run_experiment, table
+from offnao.eval.runner import EvalOptions, trial_seed
 
 
 def _cli_json(capsys, *argv):
@@ -139,7 +139,7 @@ def test_filters_rmse(small_filters):
 
 def test_report_files(tmp_path, penalty3, small_modes, small_filters):
     plt = pytest.importorskip("matplotlib.pyplot")
-    from offnao.report import write_report
+    from offnao.eval.report import write_report
     patrol = run_experiment("patrol", EvalOptions(seed=2, trials=2))
     paths = write_report({"penalty": penalty3, "patrol": patrol, "modes": small_modes,
                           "filters": small_filters}, tmp_path)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import goalie_kit as k
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from behaviour import behaviour_preset, goalie_step
-from behaviour import testkit as k
 from behaviour.intercept import Intercept, confirm_block, intercept_field, intercept_robot
 
 SEED = behaviour_preset("seed")

@@ -3,10 +3,10 @@ the 10 s rescan."""
 
 from __future__ import annotations
 
+import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
-from behaviour import testkit as k
 from behaviour.localise import localise_trigger, localised, pose_sd
 
 SEED = behaviour_preset("seed")

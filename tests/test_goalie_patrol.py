@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 
+import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
-from behaviour import testkit as k
 from behaviour.regions import ball_heading_deg, classify_region, to_robot
 
 SEED = behaviour_preset("seed")
@@ -145,7 +145,7 @@ def test_team_ball_of_only_our_own_estimate_is_not_a_team_ball():
     # The filters' team ball fuses the own estimate too; with no teammate in it, it is the
     # stale own ball we called lost, and following it never started the §4.1.1 search
     # (sim2d patrol: the goalie stared for good at where the previous trial's ball was).
-    from replay import records as r
+    from replay.core import records as r
     p = k.pose(-2600.0, 0.0, 0.0)
     own_only = r.TeamBall(frame=0, x_mm=-1500.0, y_mm=1800.0, var_mm2=1e4, contributors=[1], valid=True)
     stale = k.ball(1000.0, 500.0, seen=False, frames_since_seen=200, at=p)
@@ -160,7 +160,7 @@ def test_team_ball_of_only_our_own_estimate_is_not_a_team_ball():
 def test_team_ball_pitch_is_the_joint_angle_for_the_chosen_camera(camera_dist):
     # Nao convention, both sides: positive HeadPitch = looking down; the joint angle is the
     # ray to the ball minus the camera's tilt, so the simulated camera sees that ball.
-    from replay import records as r
+    from replay.core import records as r
     from sim2d.config import VisionConfig
     from sim2d.sensors import camera_height, in_view
     p = k.pose(-2600.0, 0.0, 0.0)

@@ -5,13 +5,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import goalie_kit as k
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from behaviour import BehaviourConfig, behaviour_preset, goalie_step
-from behaviour import testkit as k
-from replay.records import GoalieDecision
+from replay.core.records import GoalieDecision
 
 SEED = behaviour_preset("seed")
 STATES = {"find_ball", "track_ball", "patrol", "localise", "defend", "attack", "reposition", "penalty"}
@@ -35,6 +35,7 @@ def test_presets_and_unknown():
 
 def test_config_is_plain_scalars_each_citing_a_section():
     import inspect
+
     import behaviour.config as bc
     src = inspect.getsource(bc.BehaviourConfig)
     for f in dataclasses.fields(BehaviourConfig):

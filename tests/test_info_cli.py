@@ -12,13 +12,12 @@ from pathlib import Path
 
 import pytest
 from mcap.writer import Writer
-
-from offnao.cli import main
-from offnao.info import format_info, log_info
-from replay import records as r
-from replay.log import LogWriter
-
 from test_records import SAMPLES
+
+from offnao.cli.main import main
+from offnao.inspect.info import format_info, log_info
+from replay.core import records as r
+from replay.io.writer import LogWriter
 
 SEC = 1_000_000_000
 T0 = 5 * SEC
@@ -304,7 +303,5 @@ def test_truncated_and_good_subprocess(tmp_path):
 
 
 def test_usage_error_is_exit_2(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["info"])
-    assert e.value.code == 2
+    assert main(["info"]) == 2
     assert "usage:" in capsys.readouterr().err

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import io
 import json
-import re
 import random
+import re
 import subprocess
 import sys
 import textwrap
@@ -15,12 +15,12 @@ from pathlib import Path
 import msgspec
 import pytest
 from mcap.writer import CompressionType, IndexType, Writer
-
-from replay import records as r
-from replay.errors import LogError
-from replay.log import MCAP_MAGIC, LogMessage, LogReader, LogWriter
-
 from test_records import SAMPLES, float_bits, topic_for
+
+from replay.core import records as r
+from replay.core.errors import LogError
+from replay.io.reader import MCAP_MAGIC, LogMessage, LogReader
+from replay.io.writer import LogWriter
 
 ODO = r.Odometry(forward_mm=1.0, left_mm=2.0, turn_rad=0.5)
 HEAD = r.HeadAngles(yaw_rad=0.25, pitch_rad=-0.5)
@@ -504,7 +504,7 @@ def test_huge_length_field_is_not_a_memory_error(tmp_path):
 
 _MEMORY_CHILD = textwrap.dedent("""
     import sys
-    from replay.log import LogReader
+    from replay.io.reader import LogReader
     def rss():
         # peak RSS of this process image, KiB (ru_maxrss would carry the parent's peak over
         # the exec and hide growth below it)

@@ -13,7 +13,6 @@ import math
 import os
 import struct
 import tempfile
-from pathlib import Path
 from typing import Any
 
 import msgspec
@@ -21,10 +20,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from replay import records as r
-from replay import schemas
-from replay import topics as tp
-from replay.log import LogReader, LogWriter
+from replay.core import records as r
+from replay.core import schemas
+from replay.core import topics as tp
+from replay.io.reader import LogReader
+from replay.io.writer import LogWriter
 
 # ----------------------------------------------------------------------- helpers
 
@@ -275,7 +275,7 @@ def test_property_write_then_read_is_identity(items, chunk_size):
 @given(st.sampled_from(r.ALL_TYPES).flatmap(record_strategy))
 @settings(max_examples=300, deadline=None)
 def test_property_json_round_trip_is_exact(rec):
-    from replay.log import decode
+    from replay.io.reader import decode
     data = msgspec.json.encode(rec)
     back = decode(type(rec), data)
     assert back == rec and float_bits(back) == float_bits(rec)
@@ -285,7 +285,7 @@ def test_property_json_round_trip_is_exact(rec):
 
 
 def test_decode_ignores_extra_fields():
-    from replay.log import decode
+    from replay.io.reader import decode
     data = b'{"yaw_rad": 0.5, "pitch_rad": -1, "extra": [1, {"deep": null}], "z": "s"}'
     assert decode(r.HeadAngles, data) == r.HeadAngles(yaw_rad=0.5, pitch_rad=-1.0)
 
@@ -299,13 +299,13 @@ def test_decode_ignores_extra_fields():
     b'[0.5, 1]',                               # not an object
 ])
 def test_decode_rejects_bad_required_fields(data):
-    from replay.log import decode
+    from replay.io.reader import decode
     with pytest.raises((msgspec.ValidationError, msgspec.DecodeError)):
         decode(r.HeadAngles, data)
 
 
 def test_decode_rejects_a_literal_outside_its_choices():
-    from replay.log import decode
+    from replay.io.reader import decode
     with pytest.raises(msgspec.ValidationError):
         decode(r.MotionState, b'{"stance": "moonwalk"}')
     with pytest.raises(msgspec.ValidationError):

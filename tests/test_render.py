@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+import rerun.chunk as rrc  # noqa: E402
 import synthetic  # noqa: E402
 
-import rerun.chunk as rrc  # noqa: E402
-
-from offnao import draw  # noqa: E402
-from offnao.blueprint import default_blueprint  # noqa: E402
-from offnao.render import stream, write_rrd  # noqa: E402
-from replay.field import SPL2011, SPL2020  # noqa: E402
+from offnao.sinks import shapes as draw  # noqa: E402
+from offnao.sinks.rerun.blueprint import default_blueprint  # noqa: E402
+from offnao.sinks.rerun.live import stream  # noqa: E402
+from offnao.sinks.rerun.rrd import write_rrd  # noqa: E402
+from replay.core.field import SPL2011, SPL2020  # noqa: E402
 
 N = 50  # ticks per robot
 
@@ -208,7 +208,7 @@ def _free_port() -> int:
 
 
 def test_serve_binds_localhost(tmp_path):
-    from offnao.viewer import _rerun_exe
+    from offnao.sinks.rerun.live import _rerun_exe
     exe = _rerun_exe()
     if not Path(exe).exists() and not shutil.which(exe):
         pytest.skip("no rerun binary")

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import io
-
 import pytest
-
-from replay import records as r
-from replay import topics as tp
-from replay.compare import check, decision_diffs, first_difference
-from replay.config import load_config
-from replay.log import LogWriter
-from replay.replayer import Replayer, replay_file
-
 from minilog import export_annotated, topic_counts, write_minilog
+
+from offnao.pipeline import open_replay as Replayer
+from offnao.pipeline import replay_all as replay_file
+from offnao.pipeline.config import load_config
+from replay.core import records as r
+from replay.core import topics as tp
+from replay.io.writer import LogWriter
+from replay.loop.compare import check, decision_diffs, first_difference
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +144,7 @@ def test_annotated_export_keeps_unknown_topics_as_they_were(tmp_path):
 
 
 def test_summary_reports_covariance_health(minilog):
-    from offnao.summary import ReplaySummary
+    from offnao.inspect.summary import ReplaySummary
 
     s = ReplaySummary()
     for res in replay_file(minilog):

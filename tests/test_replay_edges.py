@@ -9,17 +9,18 @@ from pathlib import Path
 
 import msgspec
 import pytest
-
-from offnao.expr import Expr, ExprError
-from replay import records as r
-from replay import topics as tp
-from replay.compare import check, first_difference
-from replay.config import load_config
-from replay.log import LogReader, LogWriter
-from replay.replayer import Replayer, replay_file
-from replay.ticks import MAX_HELD_PACKETS
-
 from minilog import export_annotated, topic_counts, write_minilog
+
+from offnao.inspect.expr import Expr, ExprError
+from offnao.pipeline import open_replay as Replayer
+from offnao.pipeline import replay_all as replay_file
+from offnao.pipeline.config import load_config
+from replay.core import records as r
+from replay.core import topics as tp
+from replay.io.reader import LogReader
+from replay.io.writer import LogWriter
+from replay.loop.compare import check, first_difference
+from replay.loop.held import MAX_HELD_PACKETS
 
 OFFNAO = str(Path(sys.executable).with_name("offnao"))
 

@@ -9,20 +9,21 @@ from mcap.reader import make_reader
 
 pytest.importorskip("behaviour.goalie")
 
-from replay import records as r
-from replay import topics as tp
-from replay.config import preset
-from replay.log import LogReader
-from replay.pipeline import step
-from replay.tick import Tick
-from sim2d.run import run_scenario
+from offnao.pipeline.config import preset
+from offnao.pipeline.simulate import simulate
+from offnao.pipeline.step import step
+from replay.core import topics as tp
+from replay.core.tick import Tick
+from replay.io.reader import LogReader
 
 
 def _digest(path):
     d = hashlib.sha256()
     with open(path, "rb") as f:
         for _, c, m in make_reader(f).iter_messages():
-            d.update(c.topic.encode()); d.update(m.log_time.to_bytes(8, "little")); d.update(m.data)
+            d.update(c.topic.encode())
+            d.update(m.log_time.to_bytes(8, "little"))
+            d.update(m.data)
     return d.hexdigest()
 
 
@@ -64,8 +65,8 @@ def _replay_mismatches(path, cfg):
 
 def test_penalty_deterministic_and_replays_exactly(tmp_path):
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
-    ra = run_scenario("penalty", seed=5, out=a, shots=3)
-    run_scenario("penalty", seed=5, out=b, shots=3)
+    ra = simulate("penalty", seed=5, out=a, shots=3)
+    simulate("penalty", seed=5, out=b, shots=3)
     assert _digest(a) == _digest(b)
     checked, bad = _replay_mismatches(a, preset("physical"))
     assert checked > 100 and bad == 0
@@ -75,7 +76,7 @@ def test_penalty_deterministic_and_replays_exactly(tmp_path):
 
 def test_penalty_shot_at_goalies_left_meets_dive_left(tmp_path):
     # seed 5 shot 0 is aimed at the goalie's left (y > 0)
-    res = run_scenario("penalty", seed=5, out=tmp_path / "p.mcap", shots=1)
+    res = simulate("penalty", seed=5, out=tmp_path / "p.mcap", shots=1)
     t = res.trials[0]
     assert t["aimed"] == "left"
     assert t["goalie_action"] == "dive_left"
@@ -87,7 +88,7 @@ def test_penalty_goalie_recovers_from_a_phantom_ball_between_shots(tmp_path):
     # the set pulled the estimate 80 deg to the side; the goalie tracked it for 2 s, never
     # saw the ball on the spot, never blocked. Fixed twice over: false positives only on the
     # carpet (sim2d/sensors.py), and the penalty goalie scans after 0.5 s unseen (behaviour).
-    res = run_scenario("penalty", seed=2, out=tmp_path / "p.mcap", shots=5)
+    res = simulate("penalty", seed=2, out=tmp_path / "p.mcap", shots=5)
     t = res.trials[4]
     assert t["aimed"] == "left" and t["goalie_action"] == "dive_left" and t["saved"], t
 
@@ -96,14 +97,14 @@ def test_penalty_goalie_recovers_from_a_phantom_ball_between_shots(tmp_path):
                                          ("match", {"minutes": 0.25})])
 def test_scenarios_run_and_replay(tmp_path, name, params):
     p = tmp_path / f"{name}.mcap"
-    res = run_scenario(name, seed=3, out=p, **params)
+    res = simulate(name, seed=3, out=p, **params)
     assert res.trials and res.summary and not res.interrupted
     checked, bad = _replay_mismatches(p, preset("physical"))
     assert checked > 0 and bad == 0
 
 
 def test_squat_variants(tmp_path):
-    res = run_scenario("squat", seed=1, out=tmp_path / "s.mcap", variant="both")
+    res = simulate("squat", seed=1, out=tmp_path / "s.mcap", variant="both")
     s = res.summary
     assert s["tests"] == 66
     assert s["foot_forward"]["held"] < s["naive"]["held"]

@@ -109,6 +109,7 @@ def test_dive_extends_progressively_to_reach():
 
 def _lying_goalie():
     from types import SimpleNamespace
+
     from sim2d.agents import Walk
     from sim2d.bodies import Motion
     m = Motion(SimConfig().body, "sit")
@@ -119,7 +120,8 @@ def _lying_goalie():
 
 def _decide(action):
     from types import SimpleNamespace
-    from replay import records as r
+
+    from replay.core import records as r
     d = r.GoalieDecision(frame=0, state="defend", action=action, reason="test",
                          head=r.HeadCommand(mode="scan", camera="top"))
     return SimpleNamespace(decision=d)
@@ -164,6 +166,6 @@ def test_false_positives_only_on_the_carpet():
 
     class _Rec:
         pass
-    sim = Simulation(SimConfig(), None, _Rec(), 0, pipeline_step=lambda *x: None)
+    sim = Simulation(SimConfig(), lambda *x: None, None, _Rec(), 0)
     g = add_goalie(sim, x=-2920.0, theta=math.pi)       # facing its own goal from the goal mouth
     assert g._on_carpet(300.0, 0.0) and not g._on_carpet(1500.0, 0.0)

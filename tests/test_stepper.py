@@ -9,11 +9,10 @@ from argparse import Namespace
 from pathlib import Path
 
 import pytest
-
-from offnao.expr import Expr, ExprError
-from offnao.stepper import run_step
-
 from minilog import write_minilog
+
+from offnao.cli.step import run as run_step
+from offnao.inspect.expr import Expr, ExprError
 
 
 @pytest.fixture(scope="module")

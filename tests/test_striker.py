@@ -86,7 +86,7 @@ def test_side_kick_when_it_saves_turning_but_never_for_goalie_between_posts():
 
 def test_memory_frozen_and_default():
     m = StrikerMemory()
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError):  # frozen (slots) dataclass
         m.kicks = 3
     m2, _ = run((0.0, 0.0, 0.0), (180.0, 0.0), m=m)
     assert m.kicks == 0 and m2.kicks == 1

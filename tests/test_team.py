@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from filters.config import filter_preset
 from filters.team import TeamState, own_variance, team_packet, team_step
-from replay import records as r
-from replay.tick import Tick
+from replay.core import records as r
+from replay.core.tick import Tick
 
 CFG = filter_preset("physical")
 S = 1_000_000_000

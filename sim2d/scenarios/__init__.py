@@ -6,7 +6,7 @@ Each module has ``stage(sim, **params, progress=None) -> list[dict]`` (per-trial
 
 from __future__ import annotations
 
-from . import match, patrol, penalty, squat, teamball
+from sim2d.scenarios import match, patrol, penalty, squat, teamball
 
 SCENARIOS = {"penalty": penalty, "patrol": patrol, "squat": squat, "teamball": teamball, "match": match}
 # parameters each accepts, with defaults (the CLI's options)

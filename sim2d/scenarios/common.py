@@ -7,8 +7,8 @@ from typing import Optional
 
 import numpy as np
 
-from ..agents import GoalieControl
-from ..engine import Simulation
+from sim2d.agents import GoalieControl
+from sim2d.engine import Simulation
 
 GOALIE = 1  # our goalie is player 1 in every scenario (the SPL convention)
 
@@ -45,7 +45,7 @@ class PenaltyKicker:
         bx, by = robot.sim.world.ball_xy
         rx, _ = b.to_robot(bx, by)
         if not self.kicked and t >= self.kick_at - 0.8 and rx > 190.0:
-            from replay.records import WalkCommand
+            from replay.core.records import WalkCommand
             robot.walk.set(WalkCommand(forward_mm=rx - 180.0, left_mm=0.0, turn_rad=0.0))
             b.motion.request("walk", t)
         if not self.kicked and t >= self.kick_at and b.motion.can_walk:
@@ -72,7 +72,7 @@ class ScriptedStriker:
             return
         bxy, bv = sim.world.ball_xy, sim.world.ball_v
         self.memory, cmd = striker_step(self.memory, (b.x, b.y, b.theta), bxy, bv, self.target,
-                                        sim.pipeline_cfg.behaviour)
+                                        sim.skill_cfg)
         if cmd.kick and b.motion.can_walk:
             dist = math.hypot(bxy[0] - self.target[0], bxy[1] - self.target[1])
             speed = (2000.0 if dist < 2500.0 else 800.0) * (1.0 + 0.15 * float(self.rng.standard_normal()))

@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from ..agents import StrikerControl
-from ..engine import Simulation
-from .common import GOALIE, ScriptedStriker, add_goalie, first_block
+from sim2d.agents import StrikerControl
+from sim2d.engine import Simulation
+from sim2d.scenarios.common import GOALIE, ScriptedStriker, add_goalie, first_block
 
 OURS = {GOALIE: (-2900.0, 0.0, 0.0), 2: (-1200.0, 600.0, 0.0), 3: (-600.0, -500.0, 0.0)}
 THEIRS = {1: (1200.0, -400.0, math.pi), 2: (600.0, 500.0, math.pi), 3: (2000.0, 0.0, math.pi)}

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from ..engine import Simulation
-from .common import add_goalie, roll_to
+from sim2d.engine import Simulation
+from sim2d.scenarios.common import add_goalie, roll_to
 
 SETTLE_S = 12.0
 POS_TOL_MM = 200.0

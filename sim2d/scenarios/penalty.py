@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from ..engine import Simulation
-from .common import PenaltyKicker, add_goalie, first_block
+from sim2d.engine import Simulation
+from sim2d.scenarios.common import PenaltyKicker, add_goalie, first_block
 
 SET_S = 1.0
 KICK_AT_S = 1.5

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import bodies
-from ..agents import ScriptedRobot, Walk
-from ..config import with_overrides
-from ..engine import Simulation
+from sim2d import bodies
+from sim2d.agents import ScriptedRobot, Walk
+from sim2d.config import with_overrides
+from sim2d.engine import Simulation
 
 OFFSETS = [30.0 * (i - 5) for i in range(11)]
 TRIES = 3

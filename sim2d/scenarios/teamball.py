@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-from ..agents import StillControl
-from ..engine import Simulation
-from .common import add_goalie, roll_to
+from sim2d.agents import StillControl
+from sim2d.engine import Simulation
+from sim2d.scenarios.common import add_goalie, roll_to
 
 ROLL_S = 4.0
 

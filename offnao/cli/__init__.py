@@ -1,0 +1,1 @@
+"""offnao.cli: the command line, one module per sub-command."""

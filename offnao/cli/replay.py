@@ -1,0 +1,163 @@
+"""``offnao replay LOG``: re-run, check, diff, render and export."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+from offnao.cli.args import config_args, port, positive_int, replayer_from_args
+from offnao.errors import UserError, printable, warn
+from offnao.inspect.replay_pass import replay_pass
+from replay.io.annotate import AnnotatedWriter
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def _check_outputs(args) -> None:
+    for opt in ("mcap", "rrd", "video"):
+        out = getattr(args, opt)
+        if out and _same_file(out, args.log):
+            raise UserError(f"{out}: --{opt} would overwrite the log being replayed")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("replay", help="re-run filters and behaviour over a log; check, diff, render, export")
+    p.add_argument("log")
+    config_args(p)
+    p.add_argument("--check", action="store_true", help="exit 1 unless every recomputed output equals the logged one")
+    p.add_argument("--diff", action="store_true", help="list frames whose decision differs from the logged one")
+    p.add_argument("--team", choices=("logged", "recomputed"), default="logged",
+                   help="team ball from the logged packets (default) or from teammates' recomputed estimates")
+    p.add_argument("--robot", type=positive_int, action="append", metavar="N",
+                   help="only these robots (repeatable); the first is the one --video follows")
+    p.add_argument("--rrd", metavar="OUT.rrd", help="write a Rerun recording")
+    p.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
+    p.add_argument("--serve", action="store_true", help="serve the Rerun web viewer on 127.0.0.1")
+    p.add_argument("--port", type=port, default=9090, help="web viewer port for --serve (1-65535)")
+    p.add_argument("--mcap", metavar="OUT.mcap", help="write an annotated log (inputs + recomputed outputs)")
+    p.add_argument("--video", metavar="OUT.mp4",
+                   help="write a top-down H.264 video, one frame per tick of the first --robot "
+                        "(default: the goalie)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    _check_outputs(args)
+    rp = replayer_from_args(args)
+    annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
+    keep = bool(args.rrd or args.spawn or args.serve or args.video)
+    done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff)
+    rep, summary, results, diffs = done.check, done.summary, done.results, done.diffs
+    for line in rp.warnings.lines(args.log):
+        warn(line)
+    if args.robot:
+        missing = sorted(set(args.robot) - summary.robots)
+        if missing:
+            have = ", ".join(map(str, sorted(rp.seen_robots))) or "none"
+            raise UserError(f"{args.log}: no ticks for robot {', '.join(map(str, missing))} "
+                            f"(robots with ticks: {have})")
+    if summary.ticks == 0:
+        warn(f"{args.log}: no robot ticks (/robot/N/vision/ball messages) to replay")
+    status = 1 if args.check and not rep.passed else 0
+
+    out: dict = {"summary": summary.to_dict()}
+    if args.check or args.diff:
+        out["check"] = {"ok": rep.passed, "mismatches": rep.mismatches, "compared": rep.compared,
+                        "not_compared": rep.missing_logged,
+                        "first": rep.first.line() if rep.first else None,
+                        "summary": rep.summary()}
+    if args.diff:
+        out["diff"] = {"differing_frames": len(diffs), "decisions": rep.compared["behaviour"],
+                       "frames": [d.__dict__ for d in diffs]}
+    lines: list[str] = []
+    if args.diff:
+        lines += [d.line() for d in diffs]
+        starts = _run_starts(diffs)
+        first = f"; they start at frames {', '.join(f'{r}:{f}' for r, f in starts[:8])}" if starts else ""
+        more = f" and {len(starts) - 8} more" if len(starts) > 8 else ""
+        lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones, "
+                     f"in {len(starts)} runs{first}{more} (robot:frame)")
+        out["diff"]["runs"] = [{"robot": r, "frame": f} for r, f in starts]
+    if args.check:
+        lines.append(rep.summary())
+    lines.append(summary.line())
+    lines += _file_sinks(args, results, rp.config)
+    if args.json:
+        out["outputs"] = [l for l in lines if l.startswith("wrote ")]
+    if args.spawn or args.serve:
+        url = _live(args, results, rp.config)
+        lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)" if args.serve
+                     else f"streaming to the native viewer at {url}")
+        out["viewer"] = str(url)
+    if args.json:
+        print(json.dumps(out, sort_keys=True, default=str), flush=True)
+    else:
+        print("\n".join(printable(line) for line in lines), flush=True)
+    if args.serve:
+        _wait_until_stopped()
+    return status
+
+
+def _run_starts(diffs) -> list[tuple[int, int]]:
+    """(robot, frame) where each run of consecutive differing ticks begins: the points where
+    a what-if first diverges (the ticks after it follow a world that did not respond to the
+    new decision, since replay is open loop)."""
+    starts, last = [], {}
+    for d in diffs:
+        if last.get(d.robot) != d.frame - 1:
+            starts.append((d.robot, d.frame))
+        last[d.robot] = d.frame
+    return starts
+
+
+def _file_sinks(args, results: list, config=None) -> list[str]:
+    lines = []
+    if args.mcap:
+        lines.append(f"wrote {args.mcap} (annotated log)")
+    if args.rrd:
+        from offnao.sinks.rerun.rrd import write_rrd
+        s = write_rrd(results, args.rrd, recording_name=args.log, config=config)
+        lines.append(f"wrote {args.rrd} ({s})")
+    if args.video:
+        from offnao.sinks.video import write_mp4
+        robot: Optional[int] = args.robot[0] if args.robot else None
+        s = write_mp4(results, args.video, robot=robot)
+        lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264, robot {s.robot})")
+    return lines
+
+
+def _live(args, results: list, config=None):
+    from offnao.sinks.rerun.live import stream
+    try:
+        return stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
+                             recording_name=args.log, config=config)
+    except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
+        raise UserError(str(e)) from None
+
+
+def _wait_until_stopped() -> None:
+    """Serve until Ctrl-C, SIGTERM or SIGHUP. The `rerun` server runs in its own process
+    group and is stopped at interpreter exit (atexit), which a default SIGTERM would skip,
+    leaving it running; so SIGTERM and SIGHUP end the wait like Ctrl-C."""
+    import signal
+    import time
+
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _stop)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("stopped serving", file=sys.stderr)

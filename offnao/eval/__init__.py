@@ -1,0 +1,1 @@
+"""offnao.eval: the report's experiments re-staged in sim2d, sweeps, the report writer."""

@@ -1,0 +1,48 @@
+"""One replay pass of a log: the check against the logged outputs, the summary, the
+annotated export fed as it goes, and (when asked for) the results and decision diffs.
+Shared by ``offnao replay`` and ``offnao demo``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from offnao.inspect.summary import ReplaySummary, progress
+from replay.io.annotate import AnnotatedWriter
+from replay.loop.compare import CheckReport, check, decision_diffs
+from replay.loop.replayer import Replayer
+
+
+@dataclass
+class ReplayPass:
+    """One replay of a log: the check against the logged outputs, the summary, and (when
+    asked for) the results kept for the renderers and the decision diffs."""
+
+    check: CheckReport
+    summary: ReplaySummary
+    results: list = field(default_factory=list)
+    diffs: list = field(default_factory=list)
+
+
+def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter] = None,
+                keep: bool = False, diff: bool = False) -> ReplayPass:
+    """Replay once, feeding the annotated export (closed at the end) as it goes."""
+    summary, results, diffs = ReplaySummary(), [], []
+
+    def feed():
+        for res in progress(rp.run(tap=annotated.group if annotated else None), rp.path, label):
+            summary.add(res)
+            if annotated:
+                annotated.results([res])
+            if keep:
+                results.append(res)
+            if diff:
+                diffs.extend(decision_diffs([res]))
+            yield res
+
+    try:
+        rep = check(feed())
+    finally:
+        if annotated:
+            annotated.close()
+    return ReplayPass(rep, summary, results, diffs)

@@ -1,0 +1,114 @@
+"""A replay's summary: ticks, decisions, modes and ball error against truth."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator, Optional
+
+import numpy as np
+
+from offnao.inspect.truth import truth_ball_rel
+from replay.core.outputs import TickResult
+from replay.io.reader import summary_counts
+
+RECENT_FRAMES = 10  # the ball error counts ticks whose ball was seen this recently
+
+
+def rel_error_mm(res: TickResult) -> Optional[float]:
+    """Distance between the robot-relative ball estimate and the true ball in the robot's
+    true frame (so localisation error does not count), or None without truth."""
+    truth = truth_ball_rel(res)
+    if truth is None:
+        return None
+    b = res.outputs.ball
+    return math.hypot(b.x_mm - truth[0], b.y_mm - truth[1])
+
+
+@dataclass
+class ReplaySummary:
+    ticks: int = 0
+    robots: set[int] = field(default_factory=set)
+    actions: Counter = field(default_factory=Counter)
+    states: Counter = field(default_factory=Counter)
+    decision_changes: int = 0
+    modes: Counter = field(default_factory=Counter)
+    sq_err_mm2: float = 0.0
+    err_n: int = 0
+    # covariance health (§6.1: the report saw negative variances): smallest eigenvalue of
+    # either mode's covariance and smallest team-ball variance over every valid tick
+    min_eig: float = math.inf
+    min_team_var: float = math.inf
+    not_positive: int = 0
+    _last: dict[int, tuple[str, str]] = field(default_factory=dict)
+
+    def add(self, res: TickResult) -> None:
+        self.ticks += 1
+        self.robots.add(res.robot)
+        ball = res.outputs.ball
+        if ball.valid:
+            self.modes[ball.mode] += 1
+            e = min(float(np.linalg.eigvalsh(np.asarray(ball.moving.cov))[0]),
+                    float(np.linalg.eigvalsh(np.asarray(ball.stationary.cov))[0]))
+            self.min_eig = min(self.min_eig, e)
+            self.not_positive += e <= 0.0
+        tb = res.outputs.team_ball
+        if tb.valid:
+            self.min_team_var = min(self.min_team_var, tb.var_mm2)
+            self.not_positive += tb.var_mm2 <= 0.0
+            err = rel_error_mm(res)
+            if err is not None and ball.frames_since_seen <= RECENT_FRAMES:
+                self.sq_err_mm2 += err * err
+                self.err_n += 1
+        d = res.outputs.decision
+        if d is not None:
+            self.actions[d.action] += 1
+            self.states[d.state] += 1
+            key = (d.state, d.action)
+            if self._last.get(res.robot, key) != key:
+                self.decision_changes += 1
+            self._last[res.robot] = key
+
+    @property
+    def rmse_mm(self) -> Optional[float]:
+        return math.sqrt(self.sq_err_mm2 / self.err_n) if self.err_n else None
+
+    def to_dict(self) -> dict:
+        return {"ticks": self.ticks, "robots": sorted(self.robots), "actions": dict(self.actions),
+                "states": dict(self.states), "decision_changes": self.decision_changes,
+                "modes": dict(self.modes), "ball_rmse_mm": self.rmse_mm,
+                "covariance": {"min_eigenvalue_mm2": _finite(self.min_eig),
+                               "min_team_var_mm2": _finite(self.min_team_var),
+                               "not_positive": self.not_positive}}
+
+    def line(self) -> str:
+        rmse = (f", ball RMSE {self.rmse_mm:.0f} mm vs truth (robot frame, over {self.err_n} ticks with "
+                f"the ball seen in the last {RECENT_FRAMES} frames)") if self.rmse_mm is not None else ""
+        acts = ", ".join(f"{k} {v}" for k, v in self.actions.most_common(6))
+        cov = ""
+        if math.isfinite(self.min_eig):
+            cov = (f"; covariances positive definite on every tick (smallest eigenvalue "
+                   f"{self.min_eig:.3g} mm²)" if self.not_positive == 0 else
+                   f"; {self.not_positive} ticks with a non-positive variance")
+        return (f"replayed {self.ticks} ticks of robots {sorted(self.robots)}; "
+                f"{self.decision_changes} decision changes ({acts}){rmse}{cov}")
+
+
+def _finite(x: float) -> Optional[float]:
+    return x if math.isfinite(x) else None
+
+
+def progress(results: Iterable[TickResult], path: str, desc: str) -> Iterator[TickResult]:
+    """Wrap results in a progress bar on a terminal; pass them through untouched otherwise."""
+    if not sys.stderr.isatty():
+        yield from results
+        return
+    from tqdm import tqdm
+    counts = summary_counts(path) or {}
+    total = sum(v for k, v in counts.items() if k.endswith("/vision/ball")) or None
+    with tqdm(total=total, desc=desc, unit="tick", file=sys.stderr, leave=False) as bar:
+        for res in results:
+            bar.update(1)
+            yield res

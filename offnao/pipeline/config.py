@@ -1,0 +1,147 @@
+"""Loading a pipeline configuration: a preset, a TOML file, then KEY=VALUE overrides.
+
+Keys are ``filters.<field>`` or ``behaviour.<field>``; a TOML file has ``[filters]`` and
+``[behaviour]`` tables (and may name a ``preset`` at top level).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, Iterable, Optional
+
+from behaviour.config import behaviour_preset
+from filters.config import filter_preset
+from offnao.pipeline.step import PipelineConfig
+from replay.core.errors import ConfigError
+
+PRESETS = ("physical", "seed")
+
+
+SECTIONS = ("filters", "behaviour")
+_LABELS = ("preset",)  # fields that name a preset: choose it with --preset instead
+
+
+def _coerce(cls, name: str, value: Any) -> Any:
+    """VALUE (a CLI string or a TOML value) as the type of ``cls``'s field ``name``."""
+    hints = typing.get_type_hints(cls)
+    if name not in hints or name in _LABELS:
+        known = ", ".join(sorted(f.name for f in dataclasses.fields(cls) if f.name not in _LABELS))
+        hint = " (choose a preset with --preset)" if name in _LABELS else ""
+        raise ConfigError(f"unknown key {name!r}{hint} (known: {known})")
+    t = hints[name]
+    if typing.get_origin(t) is typing.Union:
+        args = [a for a in typing.get_args(t) if a is not type(None)]
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+            return None
+        t = args[0] if args else t
+    bad = ConfigError(f"bad value {value!r} for {name} (expected {getattr(t, '__name__', t)})")
+    if t is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("1", "true", "yes", "on"):
+            return True
+        if isinstance(value, str) and value.lower() in ("0", "false", "no", "off"):
+            return False
+        raise bad
+    if isinstance(value, bool):  # TOML true for a number is a mistake, not 1
+        raise bad
+    try:
+        if t is int:
+            f = float(value)
+            if not f.is_integer():
+                raise ValueError
+            return int(f)
+        if t is float:
+            return float(value)
+        if t is str:
+            if not isinstance(value, str):
+                raise ValueError
+            return value
+        if typing.get_origin(t) is tuple and isinstance(value, str):
+            inner = typing.get_args(t)[0]
+            return tuple(inner(v) for v in value.split(",") if v)
+        return value
+    except (TypeError, ValueError, OverflowError):
+        raise bad from None
+
+
+def _split(key: str) -> tuple[str, str]:
+    section, _, name = key.partition(".")
+    if section not in SECTIONS or not name:
+        raise ConfigError(f"bad key {key!r}: use filters.NAME or behaviour.NAME")
+    return section, name
+
+
+def apply_all(cfg: PipelineConfig, items: Iterable[tuple[str, Any]]) -> PipelineConfig:
+    """Apply KEY=VALUE pairs; each section is rebuilt (and validated) once, with all its
+    changes, so overrides that are only consistent together are accepted."""
+    changes: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
+    for key, value in items:
+        section, name = _split(key)
+        changes[section][name] = _coerce(type(getattr(cfg, section)), name, value)
+    for section, fields in changes.items():
+        if not fields:
+            continue
+        try:
+            new = dataclasses.replace(getattr(cfg, section), **fields)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{section}: {e}") from None
+        cfg = dataclasses.replace(cfg, **{section: new})
+    return cfg
+
+
+def apply(cfg: PipelineConfig, key: str, value: Any) -> PipelineConfig:
+    return apply_all(cfg, [(key, value)])
+
+
+def preset(name: str = "physical") -> PipelineConfig:
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})")
+    return PipelineConfig(filters=filter_preset(name), behaviour=behaviour_preset(name))
+
+
+def parse_override(text: str) -> tuple[str, str]:
+    key, eq, value = text.partition("=")
+    if not eq:
+        raise ConfigError(f"bad override {text!r}: use KEY=VALUE")
+    return key.strip(), value.strip()
+
+
+def _read_toml(path: str | Path) -> dict[str, Any]:
+    try:
+        table = tomllib.loads(Path(path).read_text())
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror or e})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    extra = sorted(set(table) - {"preset", *SECTIONS})
+    if extra:
+        raise ConfigError(f"{path}: unknown top-level keys {extra} (use preset, [filters], [behaviour])")
+    for section in SECTIONS:
+        if section in table and not isinstance(table[section], dict):
+            raise ConfigError(f"{path}: {section} must be a table ([{section}])")
+    if "preset" in table and not isinstance(table["preset"], str):
+        raise ConfigError(f"{path}: preset must be a string")
+    return table
+
+
+def load_config(preset_name: Optional[str] = None, toml_path: Optional[str | Path] = None,
+                overrides: Iterable[str] = ()) -> PipelineConfig:
+    """The preset, then the TOML file's tables, then the KEY=VALUE overrides (later wins)."""
+    table = _read_toml(toml_path) if toml_path is not None else {}
+    cfg = preset(preset_name or table.get("preset", "physical"))
+    items: dict[str, Any] = {}
+    for section in SECTIONS:
+        for k, v in (table.get(section) or {}).items():
+            items[f"{section}.{k}"] = v
+    for text in overrides:
+        k, v = parse_override(text)
+        items[k] = v
+    return apply_all(cfg, items.items())
+
+
+def to_dict(cfg: PipelineConfig) -> dict[str, dict[str, Any]]:
+    return {"filters": dataclasses.asdict(cfg.filters), "behaviour": dataclasses.asdict(cfg.behaviour)}

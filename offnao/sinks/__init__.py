@@ -1,0 +1,1 @@
+"""offnao.sinks: consumers of TickResults. Shapes (shared geometry), video, Rerun."""

@@ -1,0 +1,1 @@
+"""offnao.sinks.rerun: the Rerun sink (columns, entities, blueprint) for files and live viewers."""

@@ -1,0 +1,196 @@
+"""The per-robot entities of the Rerun sink, built in bulk from `RobotArrays`.
+
+field/robots/N/...  pose (+heading, cov), vision, ball/moving (+cov, velocity),
+                    ball/stationary (+cov), team_ball (+var), goalie/... (goalie only)
+plots/robots/N/...  w/value, w/threshold, distance/*, speed/*, variance/*
+states/robots/N/... mode, stance, state, action   (StateChange lanes)
+log/robots/N/decisions                             (TextLog, one row per decision change)
+text/robots/N/decision                             (TextDocument, every decision tick)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from offnao.sinks import shapes as draw
+from offnao.sinks.rerun.columns import RobotArrays
+
+_u32 = draw.rgba32
+HAS_STATE_TIMELINE = hasattr(rr, "StateChange")
+
+# screen-space sizes (negative radii are UI points in Rerun)
+PT_CHOSEN, PT_OTHER = -6.0, -3.5
+LN_CHOSEN, LN_OTHER = -2.0, -1.0
+
+
+def _pick(mask: np.ndarray, yes, no) -> np.ndarray:
+    return np.where(mask, yes, no)
+
+
+def send_robot(sink, a: RobotArrays) -> None:
+    rid = a.robot
+    fr, t = a.frame, a.time_ns
+    send, static = sink._send, sink._static
+    base = f"field/robots/{rid}"
+    colour = draw.robot_colour(rid)
+    i32 = lambda m: m.astype(np.int32)  # noqa: E731
+
+    if base not in sink._styled:
+        sink._styled.add(base)
+        label = f"{rid} {a.role}" if a.role else str(rid)
+        static(f"{base}/pose", rr.Points2D.from_fields(colors=_u32(colour), radii=100.0, labels=label,
+                                                       show_labels=True, draw_order=5))
+        static(f"{base}/pose/heading", rr.Arrows2D.from_fields(colors=_u32(colour), radii=20.0, draw_order=5))
+        static(f"{base}/pose/cov", rr.LineStrips2D.from_fields(colors=_u32(colour, 200), radii=-1.0,
+                                                               draw_order=5))
+        static(f"{base}/vision", rr.Points2D.from_fields(colors=_u32(draw.VISION), radii=-3.0, draw_order=6))
+        static(f"{base}/team_ball", rr.Points2D.from_fields(colors=_u32(draw.TEAM), radii=-5.0, draw_order=7))
+        static(f"{base}/team_ball/var", rr.LineStrips2D.from_fields(colors=_u32(draw.TEAM, 200), radii=-1.0,
+                                                                    draw_order=7))
+
+    # --- pose, heading, covariance
+    hp = a.has_pose
+    if hp.any():
+        send(f"{base}/pose", fr, t, rr.Points2D.columns(positions=a.pose[hp, :2]).partition(i32(hp)))
+        send(f"{base}/pose/heading", fr, t, rr.Arrows2D.columns(
+            origins=a.pose[hp, :2], vectors=draw.heading_arrows(a.pose[hp])).partition(i32(hp)))
+        send(f"{base}/pose/cov", fr, t, rr.LineStrips2D.columns(
+            strips=draw.cov_ellipses(a.pose[hp, :2], a.pose_cov[hp])).partition(i32(hp)))
+
+    # --- raw vision (robot-relative polar -> field through the pose)
+    send(f"{base}/vision", fr, t, rr.Points2D.columns(positions=a.vision_field[a.seen]).partition(i32(a.seen)))
+
+    # --- both ball modes, the chosen one highlighted
+    ok = a.ball_valid
+    for mode, pos, cov, hue, chosen in (
+            ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, a.moving_chosen),
+            ("stationary", a.sta_field, a.sta_cov_field, draw.STATIONARY, ~a.moving_chosen)):
+        c = chosen[ok]
+        colours = _pick(c, _u32(hue), _u32(draw.dim(hue))).astype(np.uint32)
+        send(f"{base}/ball/{mode}", fr, t, rr.Points2D.columns(
+            positions=pos[ok], colors=colours, radii=_pick(c, PT_CHOSEN, PT_OTHER).astype(np.float32),
+            draw_order=_pick(c, 9.0, 8.0).astype(np.float32)).partition(i32(ok)))
+        send(f"{base}/ball/{mode}/cov", fr, t, rr.LineStrips2D.columns(
+            strips=draw.cov_ellipses(pos[ok], cov[ok]), colors=colours,
+            radii=_pick(c, LN_CHOSEN, LN_OTHER).astype(np.float32)).partition(i32(ok)))
+        if mode == "moving":
+            send(f"{base}/ball/moving/velocity", fr, t, rr.Arrows2D.columns(
+                origins=pos[ok], vectors=a.mov_v_field[ok] * draw.VELOCITY_HORIZON_S, colors=colours,
+                radii=_pick(c, LN_CHOSEN, LN_OTHER).astype(np.float32)).partition(i32(ok)))
+
+    # --- team ball and its variance (N_SIGMA standard deviations)
+    tv = a.team_valid & np.isfinite(a.team[:, 0])
+    send(f"{base}/team_ball", fr, t, rr.Points2D.columns(positions=a.team[tv, :2]).partition(i32(tv)))
+    send(f"{base}/team_ball/var", fr, t, rr.LineStrips2D.columns(strips=draw.circles(
+        a.team[tv, :2], draw.N_SIGMA * np.sqrt(np.clip(a.team[tv, 2], 0, None)))).partition(i32(tv)))
+
+    # --- the goalie: its line with squat/dive ranges, intercept point and line
+    hd = a.has_decision
+    if hd.any():
+        g = f"{base}/goalie"
+        if g not in sink._styled:
+            sink._styled.add(g)
+            static(f"{g}/squat_range", rr.LineStrips2D.from_fields(colors=_u32(draw.SQUAT), radii=-3.0,
+                                                                   draw_order=4))
+            static(f"{g}/dive_range", rr.LineStrips2D.from_fields(colors=_u32(draw.DIVE), radii=-2.0,
+                                                                  draw_order=4))
+            static(f"{g}/intercept", rr.Points2D.from_fields(colors=_u32(draw.INTERCEPT), radii=-6.0,
+                                                             draw_order=10))
+            static(f"{g}/intercept_line", rr.LineStrips2D.from_fields(colors=_u32(draw.INTERCEPT, 200),
+                                                                      radii=-1.5, draw_order=10))
+        gl = draw.goalie_line(a.pose[hd], a.intercept_y[hd])
+        send(f"{g}/squat_range", fr, t, rr.LineStrips2D.columns(strips=gl.squat).partition(i32(hd)))
+        send(f"{g}/dive_range", fr, t, rr.LineStrips2D.columns(
+            strips=gl.dive.reshape(-1, 2, 2)).partition(2 * i32(hd)))
+        hit = hd & np.isfinite(a.intercept_y) & ok
+        pt = np.full((len(fr), 2), np.nan)
+        pt[hd] = gl.point
+        send(f"{g}/intercept", fr, t, rr.Points2D.columns(positions=pt[hit]).partition(i32(hit)))
+        seg = np.stack([a.est_field[hit], pt[hit]], 1)
+        send(f"{g}/intercept_line", fr, t, rr.LineStrips2D.columns(strips=seg).partition(i32(hit)))
+
+    # --- time series
+    p = f"plots/robots/{rid}"
+    series = [
+        ("w/value", "w", a.w, ok, colour),
+        ("w/threshold", "threshold", np.full(len(fr), sink.threshold), None, draw.THRESHOLD),
+        ("distance/estimate", "distance (mm)", a.distance, ok, draw.MOVING),
+        ("distance/truth", "true distance (mm)", a.truth_distance, None, draw.TRUTH_BALL),
+        ("speed/estimate", "speed (mm/s)", a.speed, ok, draw.MOVING),
+        ("speed/truth", "true speed (mm/s)", a.truth_speed, None, draw.TRUTH_BALL),
+        ("variance/ball", "ball position var (mm²)", a.est_var, ok, draw.MOVING),
+        ("variance/team", "team ball var (mm²)", a.team[:, 2], tv, draw.TEAM),
+        ("variance/pose", "pose position var (mm²)", a.pose_cov[:, 0, 0] + a.pose_cov[:, 1, 1], hp, colour),
+    ]
+    for name, label, values, mask, hue in series:
+        m = np.isfinite(values) if mask is None else (mask & np.isfinite(values))
+        if not m.any():
+            continue
+        sink._style_series(f"{p}/{name}", label, hue)
+        send(f"{p}/{name}", fr, t, rr.Scalars.columns(scalars=values[m]), mask=m)
+    if a.seen.any():
+        sink._style_series(f"{p}/distance/vision", "vision distance (mm)", draw.VISION, points=True)
+        send(f"{p}/distance/vision", fr, t, rr.Scalars.columns(scalars=a.vision[a.seen, 0]), mask=a.seen)
+
+    # --- states over time (one row per change)
+    s = f"states/robots/{rid}"
+    lanes = [("mode", a.mode), ("stance", a.stance)]
+    if hd.any():
+        lanes += [("state", a.state), ("action", a.action)]
+    for name, values in lanes:
+        vals = [v if v is not None else None for v in values]
+        if name in ("state", "action"):
+            vals = [v for v, d in zip(vals, hd) if d]
+            sub_fr, sub_t = fr[hd], t[hd]
+        else:
+            sub_fr, sub_t = fr, t
+        ch = sink._changes((rid, name), vals)
+        if not ch.any():
+            continue
+        changed = [v for v, c in zip(vals, ch) if c]
+        sink._note_values(name, changed)
+        if HAS_STATE_TIMELINE:
+            send(f"{s}/{name}", sub_fr, sub_t, rr.StateChange.columns(state=changed), mask=ch)
+        else:  # an enum series; the legend goes into the text log
+            codes = [sink._values[name].index(v) if v is not None else -1 for v in changed]
+            send(f"{s}/{name}", sub_fr, sub_t, rr.Scalars.columns(scalars=np.asarray(codes, float)), mask=ch)
+
+    # --- decisions: text log on each change, the full current decision as a document
+    if hd.any():
+        keys = [(st, ac, rg) for st, ac, rg, d in zip(a.state, a.action, a.region, hd) if d]
+        reasons = [rs for rs, d in zip(a.reason, hd) if d]
+        ch = sink._changes((rid, "decision"), keys)
+        if ch.any():
+            text = [f"{k[0]} → {k[1]}: {rs}" for k, rs, c in zip(keys, reasons, ch) if c]
+            send(f"log/robots/{rid}/decisions", fr[hd], t[hd],
+                 rr.TextLog.columns(text=text, level=["INFO"] * len(text)), mask=ch)
+        iy = a.intercept_y[hd]
+        docs = [
+            f"### robot {rid} · frame {f} · t = {ti / 1e9:.3f} s\n\n"
+            f"**state** `{k[0]}` · **action** `{k[1]}`"
+            + (f" · **region** `{k[2]}`" if k[2] else "")
+            + (f" · **intercept y** {y:.0f} mm" if np.isfinite(y) else "")
+            + f"\n\n{rs}"
+            for f, ti, k, rs, y in zip(fr[hd], t[hd], keys, reasons, iy)]
+        send(f"text/robots/{rid}/decision", fr[hd], t[hd],
+             rr.TextDocument.columns(text=docs, media_type=["text/markdown"] * len(docs)))
+
+
+def send_state_styles(sink) -> None:
+    """Colours for the state lanes (StateConfiguration), or the enum legend as text."""
+    for rid in sorted(sink.cols):
+        for name in ("mode", "stance", "state", "action"):
+            path = f"states/robots/{rid}/{name}"
+            if path not in sink.summary.rows:
+                continue
+            values = sink._values.get(name, [])
+            if name == "mode":
+                colours = np.array([_u32(draw.MOVING if v == "moving" else draw.STATIONARY) for v in values], dtype=np.uint32)
+            else:
+                colours = np.array([_u32(draw.PALETTE[i % len(draw.PALETTE)]) for i in range(len(values))], dtype=np.uint32)
+            if HAS_STATE_TIMELINE:
+                sink._static(path, rr.StateConfiguration(values=values, labels=values, colors=colours))
+            else:
+                legend = ", ".join(f"{i} = {v}" for i, v in enumerate(values))
+                sink._static(f"log/robots/{rid}/legend/{name}", rr.TextLog(f"{name}: {legend}", level="INFO"))

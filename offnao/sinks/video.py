@@ -1,0 +1,252 @@
+"""The video sink: a top-down field rendering with OpenCV, encoded as H.264 with PyAV.
+
+One frame per tick of the followed robot (default: the goalie); the other robots are
+drawn as last seen (sample-and-hold, like the Rerun view at that time). The drawing shows
+what the Rerun field view shows (same geometry from offnao/draw.py, same colours) plus a
+caption with the time, the goalie's state, action and reason. Encoded with libx264,
+yuv420p, even dimensions, +faststart, so browsers play it.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Optional
+
+import av
+import cv2
+import numpy as np
+
+from offnao.sinks import shapes as draw
+from offnao.sinks.rerun.columns import RobotArrays, RobotColumns
+from replay.core.field import SPL2011, FieldGeometry
+
+CAPTION_PX = 48
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+@dataclass
+class VideoSummary:
+    frames: int
+    width: int
+    height: int
+    path: Optional[str] = None
+    robot: Optional[int] = None
+    seconds: float = 0.0
+
+    @property
+    def render_fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+
+class FieldCanvas:
+    """Field frame (mm, y up) -> image pixels, and the pre-drawn static field."""
+
+    def __init__(self, field: FieldGeometry, size: tuple[int, int]):
+        w, h = (int(size[0]) // 2) * 2, (int(size[1]) // 2) * 2
+        self.width, self.height = w, h
+        self.field = field
+        xmin, xmax, ymin, ymax = draw.field_extent(field)
+        fh = h - CAPTION_PX
+        self.scale = min(w / (xmax - xmin), fh / (ymax - ymin))
+        self.cx = w / 2 - self.scale * (xmin + xmax) / 2
+        self.cy = fh / 2 + self.scale * (ymin + ymax) / 2
+        self.background = self._background()
+
+    def px(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=np.float64)
+        out = np.empty(xy.shape, dtype=np.int32)
+        out[..., 0] = np.rint(self.cx + self.scale * xy[..., 0])
+        out[..., 1] = np.rint(self.cy - self.scale * xy[..., 1])
+        return out
+
+    def mm(self, length_mm: float, minimum: int = 1) -> int:
+        return max(minimum, int(round(length_mm * self.scale)))
+
+    def _background(self) -> np.ndarray:
+        img = np.empty((self.height, self.width, 3), np.uint8)
+        img[:] = draw.bgr(draw.FIELD_GREEN)
+        img[self.height - CAPTION_PX:] = (24, 24, 24)
+        lay = draw.field_layers(self.field)
+        white, lw = draw.bgr(draw.LINE_WHITE), self.mm(50)
+        for group in (lay.markings, lay.boxes, lay.circle):
+            cv2.polylines(img, [self.px(p) for p in group], False, white, lw, cv2.LINE_AA)
+        yellow = draw.bgr(draw.GOAL_YELLOW)
+        cv2.polylines(img, [self.px(p) for p in lay.goals], False, yellow, self.mm(60, 2), cv2.LINE_AA)
+        for p in self.px(lay.posts):
+            cv2.circle(img, tuple(int(v) for v in p), self.mm(self.field.post_radius_mm, 2), yellow, -1, cv2.LINE_AA)
+        for p in self.px(lay.spots):
+            cv2.circle(img, tuple(int(v) for v in p), self.mm(30, 2), white, -1, cv2.LINE_AA)
+        return img
+
+
+def _pt(p) -> tuple[int, int]:
+    return int(p[0]), int(p[1])
+
+
+def _finite(*vals) -> bool:
+    return all(np.all(np.isfinite(v)) for v in vals)
+
+
+def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) -> None:
+    """Everything of robot `a` (row i) that the Rerun field view shows."""
+    aa = cv2.LINE_AA
+    colour = draw.bgr(draw.robot_colour(a.robot))
+    if a.has_pose[i]:
+        pose = a.pose[i:i + 1] if i >= 0 else a.pose[-1:]
+        c = cv.px(pose[0, :2])
+        cv2.polylines(img, [cv.px(draw.cov_ellipses(pose[:, :2], a.pose_cov[[i]])[0])], False, colour, 1, aa)
+        cv2.circle(img, _pt(c), cv.mm(100, 3), colour, -1, aa)
+        tip = cv.px(pose[0, :2] + draw.heading_arrows(pose)[0])
+        cv2.line(img, _pt(c), _pt(tip), colour, 2, aa)
+        cv2.putText(img, str(a.robot), (int(c[0]) + 8, int(c[1]) - 8), FONT, 0.45, (255, 255, 255), 1, aa)
+    if a.seen[i]:
+        cv2.circle(img, _pt(cv.px(a.vision_field[i])), 3, draw.bgr(draw.VISION), -1, aa)
+    if a.team_valid[i] and _finite(a.team[i]):
+        tc = cv.px(a.team[i, :2])
+        cv2.circle(img, _pt(tc), max(1, int(round(draw.N_SIGMA * np.sqrt(max(a.team[i, 2], 0.0)) * cv.scale))),
+                   draw.bgr(draw.TEAM), 1, aa)
+        cv2.circle(img, _pt(tc), 4, draw.bgr(draw.TEAM), -1, aa)
+    if a.ball_valid[i]:
+        moving = bool(a.moving_chosen[i])
+        for mode, pos, cov, hue, chosen in (
+                ("stationary", a.sta_field, a.sta_cov_field, draw.STATIONARY, not moving),
+                ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, moving)):
+            if not _finite(pos[i]):
+                continue
+            col = draw.bgr(hue if chosen else draw.dim(hue))
+            thick = 2 if chosen else 1
+            if _finite(cov[i]):
+                cv2.polylines(img, [cv.px(draw.cov_ellipses(pos[[i]], cov[[i]])[0])], False, col, thick, aa)
+            p = cv.px(pos[i])
+            if mode == "moving" and _finite(a.mov_v_field[i]):
+                tip = cv.px(pos[i] + a.mov_v_field[i] * draw.VELOCITY_HORIZON_S)
+                cv2.arrowedLine(img, _pt(p), _pt(tip), col, thick, aa, tipLength=0.15)
+            cv2.circle(img, _pt(p), 6 if chosen else 4, col, -1, aa)
+    if a.has_decision[i] and a.has_pose[i]:
+        pose = a.pose[[i]]
+        gl = draw.goalie_line(pose, a.intercept_y[[i]])
+        for seg in gl.dive[0]:
+            cv2.line(img, _pt(cv.px(seg[0])), _pt(cv.px(seg[1])), draw.bgr(draw.DIVE), 2, aa)
+        cv2.line(img, _pt(cv.px(gl.squat[0, 0])), _pt(cv.px(gl.squat[0, 1])), draw.bgr(draw.SQUAT), 3, aa)
+        if np.isfinite(a.intercept_y[i]) and a.ball_valid[i]:
+            ip = cv.px(gl.point[0])
+            cv2.line(img, _pt(cv.px(a.est_field[i])), _pt(ip), draw.bgr(draw.INTERCEPT), 1, aa)
+            cv2.circle(img, _pt(ip), 6, draw.bgr(draw.INTERCEPT), -1, aa)
+
+
+def draw_truth(img: np.ndarray, cv: FieldCanvas, res: Any) -> None:
+    aa = cv2.LINE_AA
+    for _, tr in sorted((res.truth_robots or {}).items()):
+        pose = np.array([[tr.x_mm, tr.y_mm, tr.theta_rad]])
+        c = cv.px(pose[0, :2])
+        col = draw.bgr(draw.truth_robot_colour(tr))
+        cv2.circle(img, _pt(c), cv.mm(120, 4), col, 1, aa)
+        cv2.line(img, _pt(c), _pt(cv.px(pose[0, :2] + draw.heading_arrows(pose, 200.0)[0])), col, 1, aa)
+    tb = res.truth_ball
+    if tb is not None:
+        c = cv.px((tb.x_mm, tb.y_mm))
+        cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), draw.bgr(draw.TRUTH_BALL), -1, aa)
+        cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), (0, 0, 0), 1, aa)
+
+
+def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays) -> None:
+    y0 = cv.height - CAPTION_PX
+    t = res.time_ns / 1e9
+    line1 = f"t {t:9.3f} s  frame {res.frame}  robot {a.robot}"
+    if a.role:
+        line1 += f" ({a.role})"
+    line1 += f"  ball {a.mode[-1]}  w {a.w[-1]:.2e}"
+    if a.has_decision[-1]:
+        line1 += f"  state {a.state[-1]} -> {a.action[-1]}"
+        if a.region[-1]:
+            line1 += f" [{a.region[-1]}]"
+    reason = a.reason[-1] if a.has_decision[-1] else ""
+    cv2.putText(img, line1, (8, y0 + 18), FONT, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    if reason:
+        max_chars = max(10, int(cv.width / 7.2))
+        if len(reason) > max_chars:
+            reason = reason[:max_chars - 3] + "..."
+        cv2.putText(img, reason, (8, y0 + 40), FONT, 0.45, (200, 230, 255), 1, cv2.LINE_AA)
+
+
+def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, RobotArrays], res: Any) -> np.ndarray:
+    """One BGR frame: the field, truth, every robot as last seen, the caption."""
+    img = cv.background.copy()
+    draw_truth(img, cv, res)
+    for rid in sorted(latest):
+        if rid != follow:
+            draw_robot(img, cv, latest[rid])
+    draw_robot(img, cv, latest[follow])
+    caption(img, cv, res, latest[follow])
+    return img
+
+
+def write_mp4(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011, robot: Optional[int] = None,
+              fps: int = 30, size: tuple[int, int] = (960, 640), crf: int = 23,
+              preset: str = "ultrafast") -> VideoSummary:
+    """Render one frame per tick of `robot` (default: the goalie, else the lowest robot
+    number seen in the first results) into an H.264 .mp4 at `fps`."""
+    t0 = time.perf_counter()
+    follow, it = draw.pick_robot(results, robot)
+    cv = FieldCanvas(field, size)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols: dict[int, RobotColumns] = {}
+    latest: dict[int, RobotArrays] = {}
+    frames = 0
+    # Drawing (here) and encoding (a worker thread; PyAV's encode runs without the GIL)
+    # overlap; the bounded queue keeps memory flat.
+    q: queue.Queue = queue.Queue(maxsize=8)
+    with av.open(str(path), mode="w", format="mp4", options={"movflags": "+faststart"}) as container:
+        stream = container.add_stream("libx264", rate=fps)
+        stream.width, stream.height = cv.width, cv.height
+        stream.pix_fmt = "yuv420p"
+        stream.options = {"preset": preset, "crf": str(crf)}
+        errors: list[BaseException] = []
+
+        def encoder() -> None:
+            try:
+                while True:
+                    item = q.get()
+                    if item is None:
+                        break
+                    n, yuv = item
+                    frame = av.VideoFrame.from_ndarray(yuv, format="yuv420p")
+                    frame.pts = n
+                    for packet in stream.encode(frame):
+                        container.mux(packet)
+                for packet in stream.encode():
+                    container.mux(packet)
+            except BaseException as e:  # surfaced in the caller
+                errors.append(e)
+                while q.get() is not None:  # drain so the producer never blocks
+                    pass
+
+        worker = threading.Thread(target=encoder, name="offnao-x264", daemon=True)
+        worker.start()
+        try:
+            for res in it:
+                if errors:
+                    break
+                rid = res.robot
+                col = cols.get(rid)
+                if col is None:
+                    col = cols[rid] = RobotColumns(rid)
+                col.clear()
+                col.add(res)
+                latest[rid] = col.arrays()
+                if rid != follow:
+                    continue
+                img = render_frame(cv, follow, latest, res)
+                q.put((frames, cv2.cvtColor(img, cv2.COLOR_BGR2YUV_I420)))
+                frames += 1
+        finally:
+            q.put(None)
+            worker.join()
+        if errors:
+            raise errors[0]
+    return VideoSummary(frames, cv.width, cv.height, str(path), follow, time.perf_counter() - t0)

@@ -1,0 +1,1 @@
+"""replay.io: reading and writing offnao logs (MCAP), and the annotated export."""

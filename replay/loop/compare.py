@@ -1,0 +1,108 @@
+"""Comparing recomputed outputs with logged ones: ``--check`` (exact) and ``--diff`` (decisions)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Iterator, Optional
+
+from replay.core.outputs import OUTPUT_PAIRS as PAIRS
+from replay.core.outputs import TickResult, first_difference
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    robot: int
+    frame: int
+    time_ns: int
+    topic: str
+    field: str
+    logged: Any
+    recomputed: Any
+
+    def line(self) -> str:
+        return (f"mismatch at robot {self.robot} frame {self.frame} ({self.time_ns / 1e9:.3f} s): "
+                f"/robot/{self.robot}/{self.topic} {self.field}: logged {self.logged!r}, "
+                f"recomputed {self.recomputed!r}")
+
+
+@dataclass
+class CheckReport:
+    ticks: int = 0
+    compared: dict[str, int] = field(default_factory=lambda: {p[0]: 0 for p in PAIRS})
+    missing_logged: dict[str, int] = field(default_factory=lambda: {p[0]: 0 for p in PAIRS})
+    mismatches: int = 0
+    first: Optional[Mismatch] = None
+
+    @property
+    def ok(self) -> bool:
+        return self.mismatches == 0
+
+    @property
+    def nothing_compared(self) -> bool:
+        return sum(self.compared.values()) == 0
+
+    @property
+    def passed(self) -> bool:
+        """What ``--check`` exits 0 on: something was compared and nothing differed."""
+        return self.ok and not self.nothing_compared
+
+    def summary(self) -> str:
+        if self.nothing_compared:
+            return f"check: no logged outputs to compare (0 of {self.ticks} ticks have any)"
+        cmp = ", ".join(f"{k} {v}" for k, v in self.compared.items())
+        missing = "; ".join(f"{v} ticks had no logged {k}" for k, v in self.missing_logged.items() if v)
+        missing = f"; not compared: {missing}" if missing else ""
+        if self.ok:
+            return (f"check: {self.ticks} ticks, every compared output equals the logged one "
+                    f"({cmp}){missing}")
+        return (f"check: {self.mismatches} mismatching outputs in {self.ticks} ticks{missing}; "
+                f"first {self.first.line()}")
+
+
+def check(results: Iterable[TickResult]) -> CheckReport:
+    rep = CheckReport()
+    for res in results:
+        rep.ticks += 1
+        for topic, out_name, logged_name in PAIRS:
+            ours = getattr(res.outputs, out_name)
+            logged = getattr(res, logged_name)
+            if logged is None:
+                if ours is not None:
+                    rep.missing_logged[topic] += 1
+                continue
+            rep.compared[topic] += 1
+            d = first_difference(logged, ours)
+            if d:
+                rep.mismatches += 1
+                if rep.first is None:
+                    rep.first = Mismatch(res.robot, res.frame, res.time_ns, topic, d[0], d[1], d[2])
+    return rep
+
+
+@dataclass(frozen=True)
+class DecisionDiff:
+    robot: int
+    frame: int
+    time_ns: int
+    logged_action: str
+    logged_state: str
+    logged_reason: str
+    action: str
+    state: str
+    reason: str
+
+    def line(self) -> str:
+        return (f"robot {self.robot} frame {self.frame:6d} {self.time_ns / 1e9:8.3f}s | "
+                f"logged {self.logged_state}/{self.logged_action}: {self.logged_reason} | "
+                f"now {self.state}/{self.action}: {self.reason}")
+
+
+def decision_diffs(results: Iterable[TickResult]) -> Iterator[DecisionDiff]:
+    """Ticks whose recomputed decision (state or action) differs from the logged one."""
+    for res in results:
+        a, b = res.logged_decision, res.outputs.decision
+        if a is None or b is None:
+            continue
+        if a.action != b.action or a.state != b.state:
+            yield DecisionDiff(res.robot, res.frame, res.time_ns, a.action, a.state, a.reason,
+                               b.action, b.state, b.reason)

@@ -1,0 +1,94 @@
+"""Rebuilding robot ticks from a log's message stream (sample-and-hold).
+
+The rule (docs/log-format.md): a robot's tick is defined by its ``/robot/N/vision/ball``
+message; its inputs are that robot's latest message of each input topic whose log time is
+at or before the vision message's, and the team packets received since its previous tick.
+Messages are grouped by log time; within a group every input is applied before any tick is
+built, so an input written after the vision message at the same log time still counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+from replay.core import records as r
+from replay.core.tick import Tick
+
+MAX_HELD_PACKETS = 64  # received packets held for one robot between its ticks (newest kept)
+
+_HELD = {
+    "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
+}
+
+
+@dataclass(frozen=True)
+class Held:
+    """One robot's held inputs between ticks (immutable: a checkpoint is a reference)."""
+
+    odometry: Optional[r.Odometry] = None
+    head: Optional[r.HeadAngles] = None
+    pose: Optional[r.RobotPose] = None
+    motion: Optional[r.MotionState] = None
+    info: Optional[r.RobotInfo] = None
+    team_rx: tuple[r.TeamPacket, ...] = ()
+
+
+@dataclass(frozen=True)
+class HeldWorld:
+    """Everything sample-and-held across robots: per-robot inputs, game state, truth."""
+
+    robots: dict[int, Held] = field(default_factory=dict)
+    game: Optional[r.GameState] = None
+    truth_ball: Optional[r.TruthBall] = None
+    truth_robots: dict[int, r.TruthRobot] = field(default_factory=dict)
+
+    def apply(self, suffix: str, robot: Optional[int], record: r.Record) -> "HeldWorld":
+        """The world after one input, game or truth message (a new object; self unchanged)."""
+        return self.apply_all([(suffix, robot, record)])
+
+    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]]) -> "HeldWorld":
+        """The world after a group of messages, in order (one copy for the whole group)."""
+        if not items:
+            return self
+        game, truth_ball = self.game, self.truth_ball
+        truth_robots = None
+        changed: dict[int, dict] = {}
+        for suffix, robot, record in items:
+            if isinstance(record, r.GameState):
+                game = record
+            elif isinstance(record, r.TruthBall):
+                truth_ball = record
+            elif isinstance(record, r.TruthRobot):
+                if robot is not None:
+                    truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
+                    truth_robots[robot] = record
+            elif robot is not None:
+                fields = changed.get(robot)
+                if fields is None:
+                    fields = changed[robot] = {}
+                if isinstance(record, r.TeamPacket):
+                    held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
+                    # a robot that never ticks must not accumulate packets without bound
+                    fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
+                elif suffix in _HELD:
+                    fields[_HELD[suffix]] = record
+        robots = self.robots
+        if changed:
+            robots = dict(self.robots)
+            for robot, fields in changed.items():
+                if fields:
+                    robots[robot] = replace(robots.get(robot, Held()), **fields)
+        return HeldWorld(robots=robots, game=game, truth_ball=truth_ball,
+                         truth_robots=self.truth_robots if truth_robots is None else truth_robots)
+
+    def tick(self, robot: int, vision: r.VisionBall, time_ns: int) -> tuple["HeldWorld", Tick]:
+        """Build robot's tick and clear its received-packet buffer."""
+        held = self.robots.get(robot, Held())
+        tick = Tick(robot=robot, frame=vision.frame, time_ns=time_ns, vision=vision,
+                    odometry=held.odometry, head=held.head, pose=held.pose, motion=held.motion,
+                    info=held.info, game=self.game, team_rx=held.team_rx)
+        if held.team_rx:
+            held = replace(held, team_rx=())
+            return replace(self, robots={**self.robots, robot: held}), tick
+        return self, tick

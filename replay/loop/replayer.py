@@ -1,0 +1,222 @@
+"""The frame loop: walk robot ticks in log time and re-run a step from logged inputs.
+
+    for res in Replayer("match.mcap", step, config):
+        print(res.robot, res.frame, res.outputs.ball.mode, res.outputs.decision)
+
+The replayer is the only place that orders time, and it is handed the step: any function
+``step(state, tick, config) -> (state, Outputs)`` (``offnao.pipeline.step`` composes the
+filters and the goalie). It never imports a step, so a log can feed any module that reads
+a Tick and provides Outputs.
+
+Logged outputs are read only to compare (``--check``, ``--diff``); the pipeline never sees
+them. Checkpoints (every ``checkpoint_every`` group of ticks) hold every robot's step state
+and held inputs, so a seek restarts from the nearest one instead of the start of the log.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Callable, Iterator, Optional
+
+import msgspec
+
+from replay.core import records as r
+from replay.core import topics as tp
+from replay.core.outputs import Outputs, TickResult
+from replay.core.tick import Tick
+from replay.io.reader import LogMessage, LogReader, PathLike, ReadStats
+from replay.loop.held import HeldWorld
+
+TEAM_MODES = ("logged", "recomputed")
+_OUT_FIELDS = {"ball": "logged_ball", "team_ball": "logged_team_ball", "behaviour": "logged_decision"}
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """The replay's whole state after the group of messages at ``time_ns``."""
+
+    time_ns: int
+    world: HeldWorld
+    states: dict[int, Any]                   # each robot's opaque step state
+    packets: dict[int, tuple[tuple[int, r.TeamPacket], ...]]
+    ticks: int  # ticks replayed before this checkpoint
+
+
+@dataclass
+class ReplayWarnings:
+    backwards: int = 0
+    read: Optional[ReadStats] = None
+
+    def lines(self, path: str) -> list[str]:
+        out = list(self.read.warnings(path)) if self.read else []
+        if self.backwards:
+            out.append(f"{path}: {self.backwards} messages older than an earlier tick ignored")
+        return out
+
+
+StepFn = Callable[[Any, Tick, Any], "tuple[Any, Outputs]"]
+
+
+class Replayer:
+    """Re-runs ``step`` over a log with ``config``. Iterate it for ``TickResult``s.
+
+    ``team="logged"`` fuses the team packets as received; ``"recomputed"`` replaces each
+    received packet's content by the sender's recomputed packet at its ``sent_ns``.
+    """
+
+    def __init__(self, path: PathLike, step: StepFn, config: Any, *,
+                 robots: Optional[set[int]] = None, team: str = "logged",
+                 checkpoint_every: int = 300) -> None:
+        if team not in TEAM_MODES:
+            raise ValueError(f"team must be one of {TEAM_MODES}")
+        self.path = str(path)
+        self.step = step
+        self.config = config
+        self.robots = robots
+        self.team = team
+        self.checkpoint_every = checkpoint_every
+        self.checkpoints: list[Checkpoint] = []
+        self.warnings = ReplayWarnings()
+        self.seen_robots: set[int] = set()  # robots with a tick in the log, replayed or not
+        LogReader(self.path)  # fail early (LogError) on a file that is not MCAP
+
+    def __iter__(self) -> Iterator[TickResult]:
+        return self.run()
+
+    def run(self, start: Optional[Checkpoint] = None, record_checkpoints: bool = True,
+            tap: Optional[Callable[[list[LogMessage]], None]] = None) -> Iterator[TickResult]:
+        """Results from the start (or from a checkpoint). ``tap`` sees every message group
+        (all messages of one log time, unknown and invalid ones included) before its ticks."""
+        cp = start or Checkpoint(time_ns=-1, world=HeldWorld(), states={}, packets={}, ticks=0)
+        if start is None and record_checkpoints:  # a fresh full run: its checkpoints replace any
+            self.checkpoints = []
+            self.warnings = ReplayWarnings()
+        reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None)
+        self.warnings.read = reader.stats
+        world, states = cp.world, dict(cp.states)
+        history = {k: deque(v, maxlen=64) for k, v in cp.packets.items()}
+        ticks = cp.ticks
+        last_time = cp.time_ns
+        since_cp = 0
+        group: list[LogMessage] = []
+        for msg in self._grouped(reader):
+            if msg is None:  # end of a time group
+                if not group:
+                    continue
+                t = group[0].log_time_ns
+                if t < last_time:
+                    self.warnings.backwards += len(group)
+                    group = []
+                    continue
+                if tap is not None:
+                    tap(group)
+                world, results = self._process(group, world, states, history)
+                group = []
+                last_time = t
+                for res in results:
+                    ticks += 1
+                    since_cp += 1
+                    yield res
+                if record_checkpoints and since_cp >= self.checkpoint_every and start is None:
+                    since_cp = 0
+                    self.checkpoints.append(Checkpoint(
+                        t, world, dict(states), {k: tuple(v) for k, v in history.items()}, ticks))
+                continue
+            group.append(msg)
+
+    @staticmethod
+    def _grouped(reader: LogReader) -> Iterator[Optional[LogMessage]]:
+        """Messages, with None after each run of equal log times."""
+        current = None
+        for msg in reader:
+            if current is not None and msg.log_time_ns != current:
+                yield None
+            current = msg.log_time_ns
+            yield msg
+        yield None
+
+    def _process(self, group: list[LogMessage], world: HeldWorld, states: dict[int, Any],
+                 history: dict[int, deque]) -> tuple[HeldWorld, list[TickResult]]:
+        visions: list[LogMessage] = []
+        outputs: list[LogMessage] = []
+        inputs: list = []
+        for msg in group:
+            if msg.status != "ok":
+                continue
+            info = tp.parse(msg.topic)
+            if info is None or info.kind == "logged":
+                continue
+            if info.suffix == "vision/ball":
+                self.seen_robots.add(msg.robot)
+            if not self._steps(msg.robot) and info.kind != "truth":
+                continue
+            if info.suffix == "vision/ball":
+                visions.append(msg)
+            elif info.kind == "output":
+                outputs.append(msg)
+            else:
+                inputs.append((info.suffix, msg.robot, msg.record))
+        world = world.apply_all(inputs)
+        results: list[TickResult] = []
+        by_robot: dict[int, list[int]] = {}
+        for msg in visions:
+            robot = msg.robot
+            world, tick = world.tick(robot, msg.record, msg.log_time_ns)
+            if self.team == "recomputed" and tick.team_rx:
+                tick = msgspec.structs.replace(tick, team_rx=tuple(self._recomputed(p, history) for p in tick.team_rx))
+            state, out = self.step(states.get(robot), tick, self.config)
+            states[robot] = state
+            history.setdefault(robot, deque(maxlen=64)).append((tick.time_ns, out.packet))
+            by_robot.setdefault(robot, []).append(len(results))
+            results.append(TickResult(tick=tick, outputs=out, truth_ball=world.truth_ball,
+                                      truth_robots=world.truth_robots))
+        # the k-th logged output of a kind for a robot belongs to that robot's k-th tick here
+        used: dict[tuple[int, str], int] = {}
+        for msg in outputs:
+            name = _OUT_FIELDS[tp.parse(msg.topic).suffix]
+            k = used.get((msg.robot, name), 0)
+            slots = by_robot.get(msg.robot, [])
+            if k < len(slots):
+                used[(msg.robot, name)] = k + 1
+                results[slots[k]] = replace(results[slots[k]], **{name: msg.record})
+        if self.robots is not None:
+            results = [res for res in results if res.robot in self.robots]
+        return world, results
+
+    def _steps(self, robot: Optional[int]) -> bool:
+        """Whether this robot's messages are stepped: all with --team recomputed (teammates'
+        recomputed packets are needed), else only the selected robots."""
+        return robot is None or self.robots is None or self.team == "recomputed" or robot in self.robots
+
+    @staticmethod
+    def _recomputed(packet: r.TeamPacket, history: dict[int, deque]) -> r.TeamPacket:
+        """The sender's recomputed packet at or before the logged send time (else as logged)."""
+        best = None
+        for t, p in history.get(packet.sender, ()):
+            if t <= packet.sent_ns:
+                best = p
+        if best is None:
+            return packet
+        return msgspec.structs.replace(best, sender=packet.sender, sent_ns=packet.sent_ns)
+
+    # -- seeking ----------------------------------------------------------------------
+    def nearest_checkpoint(self, time_ns: int) -> Optional[Checkpoint]:
+        best = None
+        for cp in self.checkpoints:
+            if cp.time_ns < time_ns:
+                best = cp
+        return best
+
+    def from_time(self, time_ns: int) -> Iterator[TickResult]:
+        """Results from ``time_ns`` on, restarting at the nearest earlier checkpoint."""
+        cp = self.nearest_checkpoint(time_ns)
+        for res in self.run(start=cp, record_checkpoints=False):
+            if res.time_ns >= time_ns:
+                yield res
+
+
+def replay_file(path: PathLike, step: StepFn, config: Any, **kw) -> list[TickResult]:
+    """Every result of a (small) log, in a list. For notebooks and tests."""
+    return list(Replayer(Path(path), step, config, **kw))
