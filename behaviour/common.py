@@ -9,8 +9,8 @@ from typing import Optional
 
 from behaviour.config import BehaviourConfig
 from behaviour.localise import localised, pose_sd
-from behaviour.regions import to_robot
 from behaviour.striker import StrikerMemory
+from replay.core.geometry import to_robot
 from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
 from replay.core.tick import Tick
 
@@ -89,7 +89,7 @@ class View:
             # start the §4.1.1 search (the goalie stared at a stale spot for good).
             self.source = "team"
             self.fx, self.fy = float(team.x_mm), float(team.y_mm)
-            self.rx, self.ry = to_robot(self.fx - self.px, self.fy - self.py, self.pth)
+            self.rx, self.ry = to_robot(self.fx, self.fy, self.px, self.py, self.pth)
         else:
             self.source = None
             self.rx = self.ry = self.fx = self.fy = 0.0
@@ -157,6 +157,7 @@ def decision(tick: Tick, state: str, action: str, reason: str, head: HeadCommand
 
 
 def walk_to(v: View, tx: float, ty: float, turn: float) -> WalkCommand:
-    """§4.1.2: the field difference rotated by -theta; the walk engine moves towards it."""
-    f, l = to_robot(tx - v.px, ty - v.py, v.pth)
+    """§4.1.2: the field difference rotated by -theta (move_x, move_y); the walk engine
+    moves towards it."""
+    f, l = to_robot(tx, ty, v.px, v.py, v.pth)
     return WalkCommand(forward_mm=float(f), left_mm=float(l), turn_rad=float(turn))

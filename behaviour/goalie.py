@@ -36,8 +36,9 @@ from behaviour.config import BehaviourConfig
 from behaviour.intercept import Confirmed, confirm_block, intercept_field, intercept_robot
 from behaviour.localise import localise_trigger
 from behaviour.penalty import penalty_step
-from behaviour.regions import ball_heading_deg, between_posts, classify_region, in_box, region_target, to_field, wrap
+from behaviour.regions import ball_heading_deg, between_posts, classify_region, in_box, region_target
 from behaviour.striker import striker_step
+from replay.core.geometry import rotate, wrap
 from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
 from replay.core.tick import Tick
 
@@ -178,7 +179,7 @@ class _Step:
             why = (f"ball stationary at ({v.fx:.0f}, {v.fy:.0f}): x < {cfg.attack_box_x_mm + mg:g} mm "
                    f"and |y| < {cfg.attack_box_abs_y_mm + mg:g} mm")
         bp = between_posts(cfg, v.px, v.py)
-        fvx, fvy = to_field(v.vx, v.vy, v.pth)
+        fvx, fvy = rotate(v.vx, v.vy, v.pth)
         sm, cmd = striker_step(m.striker, (v.px, v.py, v.pth), (v.fx, v.fy), (fvx, fvy),
                                (cfg.target_goal_x_mm, cfg.target_goal_y_mm), cfg, goalie=True,
                                between_posts=bp, pose_sd_mm=v.pos_sd)

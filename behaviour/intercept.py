@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from behaviour.config import BehaviourConfig
-from behaviour.regions import to_field, to_robot
+from replay.core.geometry import rotate, to_field, to_robot
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,9 +69,8 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     """The report's first rule (§4.1.4 steps 1-5), from the pose and the relative ball."""
     dist = math.hypot(x, y)
     t = cfg.intercept_t_s
-    fx, fy = to_field(x, y, rtheta)
-    x_abs, y_abs = rx + fx, ry + fy
-    fvx, fvy = to_field(vx, vy, rtheta)
+    x_abs, y_abs = to_field(x, y, rx, ry, rtheta)
+    fvx, fvy = rotate(vx, vy, rtheta)
     x_new, y_new = x_abs + fvx * t, y_abs + fvy * t
     if not x_new < x_abs or not (x_abs - x_new) > min_speed * t:
         return Intercept(None, None, dist, f"field x_new {x_new:.0f} mm >= x_abs {x_abs:.0f} mm: ball not coming")
@@ -82,7 +81,7 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     if not abs(poi) < cfg.field_post_y_mm:
         return Intercept(None, poi, dist,
                          f"|field POI_y| {abs(poi):.0f} mm >= {cfg.field_post_y_mm:g} mm: no block")
-    _, side_y = to_robot(cfg.goal_line_x_mm - rx, poi - ry, rtheta)
+    _, side_y = to_robot(cfg.goal_line_x_mm, poi, rx, ry, rtheta)
     action, why = choose_block(cfg, side_y, "POI robot y", math.inf)
     return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}")
 

@@ -1,4 +1,6 @@
-"""Geometry helpers and the patrol regions of §4.1.2 (pure functions, plain floats)."""
+"""The patrol regions of §4.1.2 and the goal-box tests (pure functions, plain floats).
+
+Frames and rotations are ``replay.core.geometry``'s."""
 
 from __future__ import annotations
 
@@ -8,24 +10,6 @@ from typing import Optional
 from behaviour.config import BehaviourConfig
 
 REGIONS = ("left", "centre", "right")
-
-
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def to_robot(dx: float, dy: float, theta: float) -> tuple[float, float]:
-    """§4.1.2: a field-frame difference rotated by -theta into the robot frame
-    (move_x = dx cos(-t) - dy sin(-t), move_y = dx sin(-t) + dy cos(-t))."""
-    c, s = math.cos(-theta), math.sin(-theta)
-    return dx * c - dy * s, dx * s + dy * c
-
-
-def to_field(rx: float, ry: float, theta: float) -> tuple[float, float]:
-    """Robot-frame vector rotated by +theta into the field frame (§4.1.4 step 1)."""
-    c, s = math.cos(theta), math.sin(theta)
-    return c * rx - s * ry, s * rx + c * ry
 
 
 def ball_heading_deg(cfg: BehaviourConfig, ball_x: float, ball_y: float) -> float:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 from behaviour.config import BehaviourConfig
-from behaviour.regions import to_robot, wrap
+from replay.core.geometry import rotate, to_robot, wrap
 from replay.core.records import WalkCommand
 
 _HYST_DEG = 20.0
@@ -110,13 +110,13 @@ def striker_step(memory: Optional[StrikerMemory], robot_field_pose: Any,
         phase = "around"
 
     dx, dy = tx - rx, ty - ry
-    fwd, left = to_robot(dx, dy, rt)
+    fwd, left = rotate(dx, dy, -rt)
     dist = math.hypot(dx, dy)
     turn_to = wrap(want_theta - rt)
     turn = math.atan2(left, fwd) if dist > _FAR_MM else turn_to
 
     # -- kick?
-    bfx, bfy = to_robot(bx - rx, by - ry, rt)       # current ball, robot frame
+    bfx, bfy = to_robot(bx, by, rx, ry, rt)         # current ball, robot frame
     in_box = cfg.kick_x_min_mm <= bfx <= cfg.kick_x_max_mm and abs(bfy) <= cfg.kick_abs_y_mm
     ang_tol = math.radians(cfg.goalie_kick_angle_deg if goalie else cfg.kick_angle_deg)
     sd_tol = cfg.goalie_kick_loc_sd_mm if goalie else cfg.kick_loc_sd_mm

@@ -25,6 +25,7 @@ import numpy as np
 from filters import ukf
 from filters.config import FilterConfig
 from replay.core import records as r
+from replay.core.geometry import polar_to_xy, to_field
 from replay.core.tick import Tick
 
 
@@ -90,10 +91,6 @@ def fx_moving(s: np.ndarray, dt: float, friction_per_s: float = 1.0, decel_mm_s2
     return np.concatenate((p, v), axis=1)
 
 
-def fx_stationary(s: np.ndarray, dt: float) -> np.ndarray:
-    return s
-
-
 def hx_position(s: np.ndarray) -> np.ndarray:
     return s[:, :2]
 
@@ -126,7 +123,7 @@ def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig):
     R = polar_cov(d, h, sd, sh)
     R[0, 0] += cfg.r_floor_mm2
     R[1, 1] += cfg.r_floor_mm2
-    return np.array([d * math.cos(h), d * math.sin(h)]), R
+    return np.array(polar_to_xy(d, h)), R
 
 
 def head_inflation(px: float, py: float, dyaw: float, dpitch: float,
@@ -461,9 +458,9 @@ def estimate(tick: Tick, st: BallState, w: float) -> r.BallEstimate:
     else:
         (x, y), vx, vy = stationary.x, 0.0, 0.0
         cov = stationary.cov
-    c, s = math.cos(pth), math.sin(pth)
+    fx, fy = to_field(x, y, px, py, pth)
     return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=float(w), x_mm=x, y_mm=y,
                           vx_mm_s=vx, vy_mm_s=vy, cov=cov, moving=moving, stationary=stationary,
                           seen=st.frames_since_seen == 0, frames_since_seen=st.frames_since_seen,
-                          field_x_mm=float(px + c * x - s * y), field_y_mm=float(py + s * x + c * y),
+                          field_x_mm=float(fx), field_y_mm=float(fy),
                           valid=True)

@@ -23,7 +23,9 @@ from typing import Optional
 
 import numpy as np
 
+from behaviour.striker import striker_step
 from replay.core import records as r
+from replay.core.geometry import rotate, to_field, to_robot
 from sim2d.bodies import RobotBody
 from sim2d.localisation import Localisation
 from sim2d.sensors import Head, Odometer, Vision, scan_yaw, track_pitch
@@ -123,8 +125,7 @@ class OurRobot:
     def _on_carpet(self, rel_x: float, rel_y: float) -> bool:
         """A robot-frame point is on the carpet (the field lines plus the border)."""
         b, f = self.body, self.sim.world.field
-        c, s = math.cos(b.theta), math.sin(b.theta)
-        wx, wy = b.x + c * rel_x - s * rel_y, b.y + s * rel_x + c * rel_y
+        wx, wy = to_field(rel_x, rel_y, b.x, b.y, b.theta)
         return abs(wx) <= f.length_mm / 2 + f.border_mm and abs(wy) <= f.width_mm / 2 + f.border_mm
 
     # ---------------------------------------------------------------- head
@@ -213,9 +214,7 @@ class StillControl:
             tb = out.team_ball
             if tb.valid and tick.pose is not None:
                 p = tick.pose
-                dx, dy = tb.x_mm - p.x_mm, tb.y_mm - p.y_mm
-                c, s = math.cos(p.theta_rad), math.sin(p.theta_rad)
-                fx, fy = c * dx + s * dy, -s * dx + c * dy
+                fx, fy = to_robot(tb.x_mm, tb.y_mm, p.x_mm, p.y_mm, p.theta_rad)
                 yaw = math.atan2(fy, fx)
                 pitch = track_pitch(math.hypot(fx, fy), robot.body.motion.stance, robot.sim.cfg.vision.top)
                 robot.head_cmd = r.HeadCommand(mode="fixed", camera="top", yaw_rad=yaw, pitch_rad=pitch)
@@ -233,13 +232,11 @@ class StrikerControl:
         self.target = target
 
     def act(self, robot: OurRobot, tick, out, t: float) -> None:
-        from behaviour.striker import striker_step
         ball, tb = out.ball, out.team_ball
         if ball.valid and ball.frames_since_seen < 60:
             bxy = (ball.field_x_mm, ball.field_y_mm)
             p = tick.pose
-            c, s = math.cos(p.theta_rad), math.sin(p.theta_rad)
-            bv = (c * ball.vx_mm_s - s * ball.vy_mm_s, s * ball.vx_mm_s + c * ball.vy_mm_s)
+            bv = rotate(ball.vx_mm_s, ball.vy_mm_s, p.theta_rad)
             robot.head_cmd = r.HeadCommand(mode="track", camera="top")
         elif tb.valid:
             bxy, bv = (tb.x_mm, tb.y_mm), (0.0, 0.0)

@@ -27,6 +27,7 @@ from typing import Optional
 
 import pymunk
 
+from replay.core.geometry import to_field, to_robot, wrap
 from sim2d.config import BodyConfig
 
 ROBOT_CATEGORY = 0b10
@@ -245,8 +246,7 @@ class RobotBody:
         self.snap()
 
     def _part_pose(self, off: tuple[float, float], x: float, y: float, th: float):
-        c, s = math.cos(th), math.sin(th)
-        return (x + c * off[0] - s * off[1], y + s * off[0] + c * off[1])
+        return to_field(off[0], off[1], x, y, th)
 
     def snap(self) -> None:
         """Put every part exactly where the pose and current geometry say (no velocity)."""
@@ -262,7 +262,7 @@ class RobotBody:
         g = self.motion.geom(t_end)
         if self.motion.keys is None:
             self.reshape(t_end)
-        dth = math.remainder(th1 - self.theta, 2 * math.pi)
+        dth = wrap(th1 - self.theta)
         for body, off in ((self.base, (0.0, 0.0)), (self.lfoot, g.lfoot), (self.rfoot, g.rfoot)):
             px, py = self._part_pose(off, x1, y1, th1)
             bx, by = body.position
@@ -271,7 +271,7 @@ class RobotBody:
         self._geom = g
         self.part_speed = max(body.velocity.length for body in (self.base, self.lfoot, self.rfoot))
         self.part_speed += abs(dth / dt) * 650.0  # a dived body's far end sweeps when turning
-        self.x, self.y, self.theta = x1, y1, math.remainder(th1, 2 * math.pi)
+        self.x, self.y, self.theta = x1, y1, wrap(th1)
 
     def reshape(self, t: float) -> None:
         """Update the base box to the geometry at time t (sub-step resolution in transitions)."""
@@ -290,6 +290,5 @@ class RobotBody:
         self.snap()
 
     def to_robot(self, wx: float, wy: float) -> tuple[float, float]:
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        dx, dy = wx - self.x, wy - self.y
-        return c * dx + s * dy, -s * dx + c * dy
+        """A field point in this robot's (true) frame."""
+        return to_robot(wx, wy, self.x, self.y, self.theta)

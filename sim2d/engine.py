@@ -21,6 +21,7 @@ from typing import Any, Callable, Optional
 
 from behaviour.config import BehaviourConfig
 from replay.core import records as r
+from replay.core.geometry import to_field
 from sim2d.agents import KICK_REACH, OurRobot, ScriptedRobot
 from sim2d.comms import Network
 from sim2d.config import FPS, SimConfig, frame_time_ns
@@ -122,8 +123,8 @@ class Simulation:
                 if m.stance == "walk" and m.keys is None:
                     m.stance = "stand"
             mid = b.theta + 0.5 * th
-            c, s = math.cos(mid), math.sin(mid)
-            x1, y1, th1 = b.x + c * f - s * l, b.y + s * f + c * l, b.theta + th
+            x1, y1 = to_field(f, l, b.x, b.y, mid)
+            th1 = b.theta + th
             if ours:
                 agent.drive_head(t, dt)
             motions.append((agent, ours, f, l, th))

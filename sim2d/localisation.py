@@ -15,11 +15,10 @@ The logged RobotPose is truth + e with cov = diag(var_x, var_y, var_theta).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from replay.core.field import FieldGeometry
+from replay.core.geometry import wrap
 from sim2d.config import LocalisationConfig, VisionConfig
 from sim2d.sensors import camera_height, in_view
 
@@ -98,4 +97,4 @@ class Localisation:
     def estimate(self, x: float, y: float, theta: float) -> tuple[float, float, float, list[list[float]]]:
         cov = [[float(self.var[0]), 0.0, 0.0], [0.0, float(self.var[1]), 0.0], [0.0, 0.0, float(self.var[2])]]
         return (float(x + self.e[0]), float(y + self.e[1]),
-                float(math.remainder(theta + self.e[2], 2 * math.pi)), cov)
+                float(wrap(theta + self.e[2])), cov)

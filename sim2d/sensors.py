@@ -22,6 +22,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from replay.core.geometry import wrap
 from sim2d.config import BodyConfig, CameraConfig, OdometryConfig, VisionConfig
 
 # top-camera height above the ground per stance (mm); the bottom camera is 45 mm lower
@@ -40,7 +41,7 @@ def in_view(cam: CameraConfig, h: float, yaw: float, pitch: float, dist: float, 
             max_range: float) -> bool:
     if dist > max_range or dist < 1.0:
         return False
-    if abs(math.remainder(bearing - yaw, 2 * math.pi)) > 0.5 * cam.hfov_rad:
+    if abs(wrap(bearing - yaw)) > 0.5 * cam.hfov_rad:
         return False
     depression = math.atan2(h, dist)
     return abs(depression - (cam.tilt_rad + pitch)) <= 0.5 * cam.vfov_rad
@@ -99,12 +100,12 @@ class Vision:
             if c.stance_distance_bias:
                 h = camera_height(stance, c.top)
                 dm *= 1.0 + STANCE_BIAS_GAIN * (STAND_HEIGHT / h - 1.0)
-            hm = math.remainder(b + sh * float(n_h), 2 * math.pi)
+            hm = wrap(b + sh * float(n_h))
             return Detection(True, max(1.0, dm), hm, cam)
         if u_fp < c.false_positive_rate:
             fcam = cameras[-1]
             half = 0.5 * (c.bottom if fcam == "bottom" else c.top).hfov_rad
-            fd, fh = 300.0 + 2700.0 * u_fpd, math.remainder(yaw + half * (2 * u_fph - 1), 2 * math.pi)
+            fd, fh = 300.0 + 2700.0 * u_fpd, wrap(yaw + half * (2 * u_fph - 1))
             if on_carpet is None or on_carpet(fd * math.cos(fh), fd * math.sin(fh)):
                 return Detection(True, fd, fh, fcam, True)
         return Detection(False)

@@ -10,6 +10,7 @@ import math
 from typing import Optional, Sequence
 
 from replay.core import records as r
+from replay.core.geometry import rotate, to_field, to_robot
 from replay.core.tick import Tick
 
 FPS = 30
@@ -34,9 +35,7 @@ def ball(x: float = 1000.0, y: float = 0.0, vx: float = 0.0, vy: float = 0.0, *,
     if mode is None:
         mode = "moving" if math.hypot(vx, vy) > 1.0 else "stationary"
     p = at if at is not None else pose()
-    c, s = math.cos(p.theta_rad), math.sin(p.theta_rad)
-    fx = p.x_mm + c * x - s * y
-    fy = p.y_mm + s * x + c * y
+    fx, fy = to_field(x, y, p.x_mm, p.y_mm, p.theta_rad)
     return r.BallEstimate(
         frame=frame, mode=mode, weight=1.0, x_mm=float(x), y_mm=float(y),
         vx_mm_s=float(vx), vy_mm_s=float(vy), cov=[row[:] for row in _I4],
@@ -50,9 +49,9 @@ def ball_at_field(fx: float, fy: float, at: r.RobotPose, vx: float = 0.0, vy: fl
                   **kw) -> r.BallEstimate:
     """A ball at a field position with a field-frame velocity, seen from pose `at`
     (stationary unless it moves or `mode` says otherwise)."""
-    dx, dy = fx - at.x_mm, fy - at.y_mm
-    c, s = math.cos(-at.theta_rad), math.sin(-at.theta_rad)
-    return ball(dx * c - dy * s, dx * s + dy * c, vx * c - vy * s, vx * s + vy * c, at=at, **kw)
+    rx, ry = to_robot(fx, fy, at.x_mm, at.y_mm, at.theta_rad)
+    rvx, rvy = rotate(vx, vy, -at.theta_rad)
+    return ball(rx, ry, rvx, rvy, at=at, **kw)
 
 
 def lost_ball(frames: int = 1000, frame: int = 0) -> r.BallEstimate:

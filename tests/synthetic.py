@@ -10,9 +10,8 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-from offnao.pipeline.step import Outputs
 from replay.core import records as r
-from replay.core.outputs import TickResult
+from replay.core.outputs import Outputs, TickResult
 from replay.core.tick import Tick
 
 POSES = {1: (-2800.0, 0.0, 0.0), 2: (300.0, 600.0, math.pi * 0.9)}
@@ -20,6 +19,8 @@ ROLES = {1: "goalie", 2: "striker"}
 DT_NS = 33_333_333
 
 
+# Deliberately written out here rather than taken from replay.core.geometry: the sink tests
+# compare what the sinks draw with these, so they must not share the code under test.
 def _to_robot(pose, x, y):
     px, py, th = pose
     dx, dy = x - px, y - py

@@ -9,7 +9,8 @@ import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
-from behaviour.regions import ball_heading_deg, classify_region, to_robot
+from behaviour.regions import ball_heading_deg, classify_region
+from replay.core.geometry import to_robot
 
 SEED = behaviour_preset("seed")
 
@@ -45,14 +46,6 @@ def test_heading_is_from_goal_centre():
     assert ball_heading_deg(SEED, -3000.0 + 1000.0, -1000.0) == pytest.approx(-45.0)
 
 
-@pytest.mark.parametrize("theta", [0.0, 0.7, -1.2, math.pi / 2, 3.0])
-def test_walk_rotation_formula(theta):
-    dx, dy = 300.0, -150.0
-    mx, my = to_robot(dx, dy, theta)
-    assert mx == pytest.approx(dx * math.cos(-theta) - dy * math.sin(-theta))
-    assert my == pytest.approx(dx * math.sin(-theta) + dy * math.cos(-theta))
-
-
 def _step(m, p, fx, fy, f=0, cfg=SEED, stance="stand"):
     return goalie_step(m, k.tick(f, at=p, stance=stance), k.ball_at_field(fx, fy, p, frame=f, mode="moving",
                                                                           vx=0.0, vy=0.0), k.team(), cfg)
@@ -68,7 +61,7 @@ def test_targets_and_walk_command(ball_xy, region, target):
     m, d = _step(None, p, *ball_xy)
     assert d.state == "patrol" and d.action == "walk" and d.region == region
     assert (d.target_x_mm, d.target_y_mm) == target
-    fwd, left = to_robot(target[0] - p.x_mm, target[1] - p.y_mm, p.theta_rad)
+    fwd, left = to_robot(target[0], target[1], p.x_mm, p.y_mm, p.theta_rad)
     assert d.walk.forward_mm == pytest.approx(fwd) and d.walk.left_mm == pytest.approx(left)
     assert "walk to " + region in d.reason
 

@@ -8,6 +8,7 @@ from typing import Any
 from offnao.eval.runner import EvalOptions, trial_seed, unit_log
 from offnao.pipeline.simulate import simulate
 from replay.core.field import SPL2011
+from replay.core.geometry import wrap
 from sim2d import bodies
 
 REPORT_SQUAT = {"foot_forward": {"tests": 33, "held": 0, "shot_forward": 5}}
@@ -100,8 +101,8 @@ def _head_errors(path: str, robot: int = 3) -> tuple[list[float], list[float]]:
         if t not in balls or t not in poses:
             continue
         (bx, by), (x, y, th) = balls[t], poses[t]
-        rel = math.remainder(math.atan2(by - y, bx - x) - th, 2 * math.pi)
-        head_err.append(abs(math.remainder(heads[t] - rel, 2 * math.pi)))
+        rel = wrap(math.atan2(by - y, bx - x) - th)
+        head_err.append(abs(wrap(heads[t] - rel)))
         fixed_err.append(abs(rel))
     return head_err, fixed_err
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from filters.config import FilterConfig
 from replay.core import records as r
+from replay.core.geometry import wrap
 from replay.core.tick import Tick
 
 KINDS = ("stationary", "rolling", "kicked")
@@ -75,7 +76,7 @@ def trajectory(kind: str, seed: int, seconds: float = 6.0, decel_mm_s2: float = 
         dn, hn = rng.normal(0.0, sd), rng.normal(0.0, sh)
         seen = bool(rng.uniform() >= p_miss)
         vision = (r.VisionBall(frame=i, seen=True, distance_mm=max(d + dn, 1.0),
-                               heading_rad=math.remainder(h + hn, 2 * math.pi), camera="top")
+                               heading_rad=wrap(h + hn), camera="top")
                   if seen else r.VisionBall(frame=i, seen=False))
         ticks.append(Tick(robot=robot, frame=i, time_ns=i * FRAME_NS, vision=vision, odometry=odo,
                           head=r.HeadAngles(yaw_rad=yaw, pitch_rad=0.3), pose=pose))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from behaviour.regions import to_robot
+from replay.core.geometry import rotate, to_robot
 from replay.core.outputs import TickResult
 
 
@@ -19,6 +19,6 @@ def truth_ball_rel(res: TickResult) -> Optional[tuple[float, float, float, float
     tb, tr = res.truth_ball, res.truth_robots.get(res.robot)
     if tb is None or tr is None:
         return None
-    x, y = to_robot(tb.x_mm - tr.x_mm, tb.y_mm - tr.y_mm, tr.theta_rad)
-    vx, vy = to_robot(tb.vx_mm_s, tb.vy_mm_s, tr.theta_rad)
+    x, y = to_robot(tb.x_mm, tb.y_mm, tr.x_mm, tr.y_mm, tr.theta_rad)
+    vx, vy = rotate(tb.vx_mm_s, tb.vy_mm_s, -tr.theta_rad)
     return x, y, vx, vy

@@ -15,6 +15,8 @@ from typing import Any, Iterable, Iterator, Optional
 
 import numpy as np
 
+from replay.core.geometry import polar_to_xy_many, rotate_cov_many, rotate_many, rotation_many, to_field_many
+
 # Goalie ranges on the robot's own y axis (robot frame x = 0): the report's squat and dive
 # ranges (intercept within +-SQUAT -> squat, within +-DIVE -> dive).
 SQUAT_RANGE_MM = 100.0
@@ -47,53 +49,13 @@ def w_threshold(config: Any = None, threshold: Optional[float] = None) -> float:
     return DEFAULT_W_THRESHOLD
 
 
-# ---------------------------------------------------------------- frames
+# ---------------------------------------------------------------- frames (replay.core.geometry)
 
-
-def rot(theta: np.ndarray) -> np.ndarray:
-    """(N,) angles -> (N, 2, 2) rotation matrices."""
-    theta = np.asarray(theta, dtype=np.float64)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-
-
-def robot_to_field(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
-    """Robot-frame points to the field frame.
-
-    pose: (N, 3) x, y, theta; rel: (N, 2) or (N, K, 2) robot-frame points. Returns the same
-    shape as rel."""
-    pose = np.asarray(pose, dtype=np.float64)
-    rel = np.asarray(rel, dtype=np.float64)
-    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    if rel.ndim == 3:
-        c, s = c[:, None], s[:, None]
-        x0, y0 = pose[:, 0, None], pose[:, 1, None]
-    else:
-        x0, y0 = pose[:, 0], pose[:, 1]
-    x = x0 + c * rel[..., 0] - s * rel[..., 1]
-    y = y0 + s * rel[..., 0] + c * rel[..., 1]
-    return np.stack([x, y], -1)
-
-
-def rotate_vectors(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate (N, 2) robot-frame vectors (velocities) by (N,) angles into the field."""
-    theta = np.asarray(theta, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], -1)
-
-
-def rotate_cov(theta: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """(N, 2, 2) robot-frame covariances to the field: R C R^T."""
-    r = rot(theta)
-    return r @ np.asarray(cov, dtype=np.float64) @ np.swapaxes(r, -1, -2)
-
-
-def polar_to_robot(distance: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """Robot-relative polar (distance, heading) to robot-frame (x, y)."""
-    d = np.asarray(distance, dtype=np.float64)
-    h = np.asarray(heading, dtype=np.float64)
-    return np.stack([d * np.cos(h), d * np.sin(h)], -1)
+rot = rotation_many
+robot_to_field = to_field_many
+rotate_vectors = rotate_many
+rotate_cov = rotate_cov_many
+polar_to_robot = polar_to_xy_many
 
 
 # ---------------------------------------------------------------- shapes

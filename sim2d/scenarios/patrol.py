@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from replay.core.geometry import wrap
 from sim2d.engine import Simulation
 from sim2d.scenarios.common import add_goalie, roll_to
 
@@ -49,7 +50,7 @@ def classify(gx: float, gy: float, gth: float, bx: float, by: float, goal_x: flo
     dists = {r: math.hypot(gx - TARGETS[r][0], gy - TARGETS[r][1]) for r in regs}
     region = min(dists, key=dists.get)
     pos_ok = dists[region] <= POS_TOL_MM
-    bearing = math.degrees(math.remainder(math.atan2(by - gy, bx - gx) - gth, 2 * math.pi))
+    bearing = math.degrees(wrap(math.atan2(by - gy, bx - gx) - gth))
     facing = abs(bearing) <= HEADING_TOL_DEG
     cat = ("correct" if facing else "incorrect_heading") if pos_ok else ("out_of_position" if facing else "incorrect_both")
     return {"region": region, "target_dist_mm": round(dists[region], 1), "ball_bearing_deg": round(bearing, 1),

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from replay.core.geometry import wrap
 from sim2d.agents import StillControl
 from sim2d.engine import Simulation
 from sim2d.scenarios.common import add_goalie, roll_to
@@ -26,7 +27,7 @@ ROLL_S = 4.0
 def _bearing_err(est_fx, est_fy, b, bx, by):
     true = math.atan2(by - b.y, bx - b.x)
     est = math.atan2(est_fy - b.y, est_fx - b.x)
-    return abs(math.remainder(est - true, 2 * math.pi))
+    return abs(wrap(est - true))
 
 
 def stage(sim: Simulation, *, seconds: float = 20.0, progress=None) -> list[dict]:
@@ -50,7 +51,7 @@ def stage(sim: Simulation, *, seconds: float = 20.0, progress=None) -> list[dict
         bx, by = sim.world.ball_xy
         true_rel = math.atan2(*reversed(b.to_robot(bx, by)))
         row = {"frame": k, "with_team_ball": None, "without_team_ball": None,
-               "head_yaw_err": abs(math.remainder(r2.head.yaw - true_rel, 2 * math.pi))}
+               "head_yaw_err": abs(wrap(r2.head.yaw - true_rel))}
         if o.team_ball.valid:
             row["with_team_ball"] = _bearing_err(o.team_ball.x_mm, o.team_ball.y_mm, b, bx, by)
         if o.ball.valid and o.ball.frames_since_seen < 60:
