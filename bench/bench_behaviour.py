@@ -9,10 +9,10 @@ from pathlib import Path
 
 def run() -> list[str]:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    import goalie_kit as k  # the tests' input builders
-
     from behaviour.config import behaviour_preset
     from behaviour.goalie import goalie_step
+
+    import goalie_kit as k  # the tests' input builders
 
     cfg = behaviour_preset("physical")
     p = k.pose()

@@ -16,10 +16,10 @@ TICKS = 10_000
 
 def run() -> list[str]:
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-    import synthetic
-
     from offnao.sinks.rerun.rrd import write_rrd
     from offnao.sinks.video import write_mp4
+
+    import synthetic
 
     results = synthetic.make_results(TICKS // 2)
     lines = []

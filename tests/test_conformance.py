@@ -15,24 +15,17 @@ import pytest
 from offnao.cli.main import main
 from replay.io.reader import LogReader
 
+from conftest import SHARED, need_shared
 
-def _find_conformance() -> Path:
-    """../shared/mcap-conformance beside the checkout (CI lays shared/ beside its clone);
-    any ancestor's shared/ is accepted too."""
-    here = Path(__file__).resolve()
-    for parent in here.parents[1:]:
-        cand = parent / "shared" / "mcap-conformance"
-        if cand.is_dir():
-            return cand
-    return here.parents[2] / "shared" / "mcap-conformance"
+CONFORMANCE = SHARED / "mcap-conformance" if SHARED is not None else None
+FILES = sorted(CONFORMANCE.glob("*/*.mcap")) if CONFORMANCE is not None and CONFORMANCE.is_dir() else []
 
 
-CONFORMANCE = _find_conformance()
-FILES = sorted(CONFORMANCE.glob("*/*.mcap")) if CONFORMANCE.is_dir() else []
+def test_the_conformance_suite_is_there():
+    """One visible skip (or a CI failure) when the suite is missing, instead of 839 silent ones."""
+    need_shared("mcap-conformance")
+    assert len(FILES) == 416
 
-if not FILES:
-    pytest.skip(f"MCAP conformance suite not found at {CONFORMANCE} (it lives in the shared "
-                f"directory beside the repository)", allow_module_level=True)
 
 IDS = [p.stem for p in FILES]
 

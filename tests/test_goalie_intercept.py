@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import goalie_kit as k
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from behaviour import behaviour_preset, goalie_step
 from behaviour.intercept import Intercept, confirm_block, intercept_field, intercept_robot
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 

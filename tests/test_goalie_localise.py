@@ -3,11 +3,12 @@ the 10 s rescan."""
 
 from __future__ import annotations
 
-import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
 from behaviour.localise import localise_trigger, localised, pose_sd
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 LOST = 400.0    # pose sd well above the 300 mm threshold

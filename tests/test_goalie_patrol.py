@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import math
 
-import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
 from behaviour.regions import ball_heading_deg, classify_region
 from replay.core.geometry import to_robot
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import math
 
-import goalie_kit as k
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 PHYS = behaviour_preset("physical")

@@ -7,10 +7,10 @@ from __future__ import annotations
 import math
 import re
 
-import goalie_kit as k
-
 from behaviour import behaviour_preset, goalie_step
 from replay.core.records import RobotPose
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 WALK_MM_PER_FRAME = 8.0     # a crude walk: 240 mm/s straight towards the target ...

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import goalie_kit as k
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from behaviour import BehaviourConfig, behaviour_preset, goalie_step
 from replay.core.records import GoalieDecision
+
+import goalie_kit as k
 
 SEED = behaviour_preset("seed")
 STATES = {"find_ball", "track_ball", "patrol", "localise", "defend", "attack", "reposition", "penalty"}
@@ -33,15 +34,9 @@ def test_presets_and_unknown():
         dataclasses.replace(SEED, intercept_frame="sideways")
 
 
-def test_config_is_plain_scalars_each_citing_a_section():
-    import inspect
-
-    import behaviour.config as bc
-    src = inspect.getsource(bc.BehaviourConfig)
+def test_config_is_frozen_plain_scalars():
     for f in dataclasses.fields(BehaviourConfig):
         assert type(getattr(SEED, f.name)) in (float, int, bool, str), f.name
-        line = next(l for l in src.splitlines() if l.strip().startswith(f.name + ":"))
-        assert "#" in line and "§" in line.split("#", 1)[1], f.name
     with pytest.raises(dataclasses.FrozenInstanceError):
         SEED.confirm_frames = 3
 

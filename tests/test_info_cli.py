@@ -12,12 +12,13 @@ from pathlib import Path
 
 import pytest
 from mcap.writer import Writer
-from test_records import SAMPLES
 
 from offnao.cli.main import main
 from offnao.inspect.info import format_info, log_info
 from replay.core import records as r
 from replay.io.writer import LogWriter
+
+from test_records import SAMPLES
 
 SEC = 1_000_000_000
 T0 = 5 * SEC

@@ -15,12 +15,13 @@ from pathlib import Path
 import msgspec
 import pytest
 from mcap.writer import CompressionType, IndexType, Writer
-from test_records import SAMPLES, float_bits, topic_for
 
 from replay.core import records as r
 from replay.core.errors import LogError
 from replay.io.reader import MCAP_MAGIC, LogMessage, LogReader
 from replay.io.writer import LogWriter
+
+from test_records import SAMPLES, float_bits, topic_for
 
 ODO = r.Odometry(forward_mm=1.0, left_mm=2.0, turn_rad=0.5)
 HEAD = r.HeadAngles(yaw_rad=0.25, pitch_rad=-0.5)

@@ -9,11 +9,12 @@ import random
 import pytest
 from mcap.reader import SeekingReader
 from mcap.writer import CompressionType, IndexType, Writer
-from test_records import SAMPLES, float_bits, topic_for
 
 from replay.core import records as r
 from replay.io.reader import LogReader
 from replay.io.writer import LogWriter
+
+from test_records import SAMPLES, float_bits, topic_for
 
 NO_SUMMARY = dict(use_statistics=False, use_summary_offsets=False, index_types=IndexType.NONE,
                   repeat_channels=False, repeat_schemas=False)

@@ -19,13 +19,14 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 import rerun.chunk as rrc  # noqa: E402
-import synthetic  # noqa: E402
 
 from offnao.sinks import shapes as draw  # noqa: E402
 from offnao.sinks.rerun.blueprint import default_blueprint  # noqa: E402
 from offnao.sinks.rerun.live import stream  # noqa: E402
 from offnao.sinks.rerun.rrd import write_rrd  # noqa: E402
 from replay.core.field import SPL2011, SPL2020  # noqa: E402
+
+import synthetic  # noqa: E402
 
 N = 50  # ticks per robot
 

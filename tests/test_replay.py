@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-from minilog import export_annotated, topic_counts, write_minilog
 
 from offnao.pipeline import open_replay as Replayer
 from offnao.pipeline import replay_all as replay_file
@@ -12,6 +11,8 @@ from replay.core import records as r
 from replay.core import topics as tp
 from replay.io.writer import LogWriter
 from replay.loop.compare import check, decision_diffs, first_difference
+
+from minilog import export_annotated, topic_counts, write_minilog
 
 
 @pytest.fixture(scope="module")

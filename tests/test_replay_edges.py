@@ -9,7 +9,6 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from minilog import export_annotated, topic_counts, write_minilog
 
 from offnao.inspect.expr import Expr, ExprError
 from offnao.pipeline import open_replay as Replayer
@@ -21,6 +20,8 @@ from replay.io.reader import LogReader
 from replay.io.writer import LogWriter
 from replay.loop.compare import check, first_difference
 from replay.loop.held import MAX_HELD_PACKETS
+
+from minilog import export_annotated, topic_counts, write_minilog
 
 OFFNAO = str(Path(sys.executable).with_name("offnao"))
 

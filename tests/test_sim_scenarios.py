@@ -117,3 +117,22 @@ def test_patrol_classification():
     assert classify(-2600.0, 0.0, math.pi, -1000.0, 0.0)["category"] == "incorrect_heading"
     assert classify(-2000.0, 0.0, 0.0, -1000.0, 0.0)["category"] == "out_of_position"
     assert classify(-2000.0, 0.0, math.pi, -1000.0, 0.0)["category"] == "incorrect_both"
+
+
+def test_the_goalie_plays_on_the_logs_field(tmp_path):
+    """spl2020 (goal line at -4500): targets and posts follow the field, not the 2011
+    constants (the goalie used to patrol at x = -2600), and the replay reads the field from
+    the log's metadata, so it reproduces the online decisions exactly."""
+    from offnao.cli.main import main
+    from offnao.pipeline import load_config, open_replay
+    from replay.io.reader import read_metadata
+    log = tmp_path / "p20.mcap"
+    simulate("patrol", seed=3, out=log, field="spl2020", trials=2)
+    assert read_metadata(log)["offnao"]["field"] == "spl2020"
+    targets = {(d.target_x_mm, d.target_y_mm) for r in open_replay(log, load_config(log_field="spl2020"))
+               if (d := r.outputs.decision) is not None and d.state in ("patrol", "reposition")
+               and d.target_x_mm is not None}
+    assert targets and all(x in (-4100.0, -4170.0) for x, _ in targets), targets
+    assert main(["replay", str(log), "--check"]) == 0
+    # the same log replayed on the wrong field disagrees with what happened
+    assert main(["replay", str(log), "--check", "--set", "behaviour.field=spl2011"]) == 1

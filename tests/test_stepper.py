@@ -9,10 +9,11 @@ from argparse import Namespace
 from pathlib import Path
 
 import pytest
-from minilog import write_minilog
 
 from offnao.cli.step import run as run_step
 from offnao.inspect.expr import Expr, ExprError
+
+from minilog import write_minilog
 
 
 @pytest.fixture(scope="module")

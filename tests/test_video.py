@@ -9,10 +9,10 @@ import av
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-import synthetic  # noqa: E402
-
 from offnao.sinks import shapes as draw  # noqa: E402
 from offnao.sinks.video import write_mp4  # noqa: E402
+
+import synthetic  # noqa: E402
 
 N = 40
 

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Optional
 
+from offnao.errors import warn
 from offnao.pipeline import load_config, open_replay
+from replay.core.field import FIELDS
+from replay.io.reader import read_metadata
 from replay.loop.replayer import Replayer
 
 
@@ -56,7 +60,19 @@ def config_args(p: argparse.ArgumentParser) -> None:
 def replayer_from_args(args) -> Replayer:
     """The replayer an invocation asks for: its log, config (--preset, --config, --set),
     robots (--robot, for replay) and --team."""
-    cfg = load_config(args.preset, args.config, args.overrides)
+    cfg = load_config(args.preset, args.config, args.overrides, log_field=log_field(args.log))
     robots = getattr(args, "robot", None)
     robots = set(robots) if isinstance(robots, list) else None  # `step --robot N` replays all
     return open_replay(args.log, cfg, robots=robots, team=getattr(args, "team", "logged"))
+
+
+def log_field(path: str) -> Optional[str]:
+    """The field preset a log names in its ``offnao`` metadata (None: the default, spl2011).
+    An unknown name is reported once and ignored."""
+    name = read_metadata(path).get("offnao", {}).get("field")
+    if name is None:
+        return None
+    if name not in FIELDS:
+        warn(f"{path}: unknown field {name!r} in the metadata (known: {', '.join(FIELDS)}); using spl2011")
+        return None
+    return name

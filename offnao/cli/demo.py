@@ -27,13 +27,13 @@ def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     done = replay_pass(rp, label=f"replay {stem}", annotated=ann, keep=True)
     rep, summary, results = done.check, done.summary, done.results
     rrd = out / f"{stem}.rrd"
-    write_rrd(results, rrd, recording_name=stem, config=rp.config)
+    write_rrd(results, rrd, recording_name=stem, config=rp.config, field=rp.config.behaviour.geometry)
     d = {"log": str(log), "rrd": str(rrd), "annotated": str(out / f"{stem}.annotated.mcap"),
          "replay": summary.to_dict(), "check_ok": rep.passed, "check": rep.summary()}
     if video:
         from offnao.sinks.video import write_mp4
         mp4 = out / f"{stem}.mp4"
-        v = write_mp4(results, mp4)
+        v = write_mp4(results, mp4, field=rp.config.behaviour.geometry)
         d["mp4"] = str(mp4)
         d["mp4_frames"] = v.frames
     return d

@@ -125,12 +125,12 @@ def _file_sinks(args, results: list, config=None) -> list[str]:
         lines.append(f"wrote {args.mcap} (annotated log)")
     if args.rrd:
         from offnao.sinks.rerun.rrd import write_rrd
-        s = write_rrd(results, args.rrd, recording_name=args.log, config=config)
+        s = write_rrd(results, args.rrd, recording_name=args.log, config=config, field=config.behaviour.geometry)
         lines.append(f"wrote {args.rrd} ({s})")
     if args.video:
         from offnao.sinks.video import write_mp4
         robot: Optional[int] = args.robot[0] if args.robot else None
-        s = write_mp4(results, args.video, robot=robot)
+        s = write_mp4(results, args.video, robot=robot, field=config.behaviour.geometry)
         lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264, robot {s.robot})")
     return lines
 
@@ -139,7 +139,7 @@ def _live(args, results: list, config=None):
     from offnao.sinks.rerun.live import stream
     try:
         return stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
-                             recording_name=args.log, config=config)
+                      field=config.behaviour.geometry, recording_name=args.log, config=config)
     except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
         raise UserError(str(e)) from None
 

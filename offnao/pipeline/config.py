@@ -87,6 +87,8 @@ def apply_all(cfg: PipelineConfig, items: Iterable[tuple[str, Any]]) -> Pipeline
             continue
         try:
             new = dataclasses.replace(getattr(cfg, section), **fields)
+        except ConfigError:
+            raise                          # names the key, the value and the allowed range
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{section}: {e}") from None
         cfg = dataclasses.replace(cfg, **{section: new})
@@ -129,11 +131,16 @@ def _read_toml(path: str | Path) -> dict[str, Any]:
 
 
 def load_config(preset_name: Optional[str] = None, toml_path: Optional[str | Path] = None,
-                overrides: Iterable[str] = ()) -> PipelineConfig:
-    """The preset, then the TOML file's tables, then the KEY=VALUE overrides (later wins)."""
+                overrides: Iterable[str] = (), log_field: Optional[str] = None) -> PipelineConfig:
+    """The preset, then the TOML file's tables, then the KEY=VALUE overrides (later wins).
+
+    ``log_field``: the field the log was recorded on (its metadata); the goalie plays on it
+    unless the TOML file or an override sets ``behaviour.field``."""
     table = _read_toml(toml_path) if toml_path is not None else {}
     cfg = preset(preset_name or table.get("preset", "physical"))
     items: dict[str, Any] = {}
+    if log_field is not None:
+        items["behaviour.field"] = log_field
     for section in SECTIONS:
         for k, v in (table.get(section) or {}).items():
             items[f"{section}.{k}"] = v

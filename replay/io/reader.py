@@ -386,6 +386,31 @@ def _is_decompression_error(e: BaseException) -> bool:
     return isinstance(e, RuntimeError) and "LZ4F_" in str(e)
 
 
+def read_metadata(path: PathLike) -> dict[str, dict[str, str]]:
+    """The log's metadata records (name -> key/value map), without reading its messages:
+    from the summary's metadata index when there is one, else by streaming the records up
+    to the first chunk or message (offnao writes its metadata first). A file that cannot be
+    read gives ``{}``; reading it for real reports the problem."""
+    out: dict[str, dict[str, str]] = {}
+    try:
+        with open(path, "rb") as raw:
+            f = _Bounded(raw)
+            try:
+                for md in SeekingReader(f).iter_metadata():
+                    out[md.name] = dict(md.metadata)
+                return out
+            except Exception:  # noqa: BLE001 - no usable summary: stream the head
+                f.seek(0)
+            for rec in StreamReader(f, emit_chunks=True).records:
+                if isinstance(rec, Metadata):
+                    out[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, (Chunk, Message)):
+                    break
+    except Exception:  # noqa: BLE001 - the real read reports it
+        return out
+    return out
+
+
 def summary_counts(path: PathLike) -> Optional[dict[str, int]]:
     """Per-topic message counts from the summary's statistics, if the file has them."""
     try:

@@ -1,12 +1,14 @@
 """Table 5.2's patrol test: balls rolled to random spots in our half; is the goalie in its
 region's target, facing the ball?
 
-The goalie (player 1) starts standing at the centre target (-2600, 0) and is never reset
-between trials (as in a game; its localisation drifts and it must re-localise). Trial i
-(rng = default_rng([seed, i, 2000])): the ball is placed at x ~ U(-300, 300), y ~ U(-1500,
-1500) and rolled (at the speed that stops it there under the 400 mm/s^2 rolling friction)
-to x ~ U(-1900, -400), y ~ U(-1700, 1700): our half, outside the goalie's attack zone
-(§4.1.5: x < -2000 and |y| < 1500, or within 800 mm). The goalie is judged on truth
+Positions are relative to our goal line g (g = -3000 on the report's spl2011 field, where
+they are the numbers below; -4500 on spl2020). The goalie (player 1) starts standing at the
+centre target (g + 400, 0) and is never reset between trials (as in a game; its localisation
+drifts and it must re-localise). Trial i (rng = default_rng([seed, i, 2000])): the ball is
+placed at x ~ U(-300, 300), y ~ U(-1500, 1500) and rolled (at the speed that stops it there
+under the 400 mm/s^2 rolling friction) to x ~ g + U(1100, 2600) (U(-1900, -400) on spl2011),
+y ~ U(-1700, 1700): our half, outside the goalie's attack zone (§4.1.5: x < g + 1000 and
+|y| < 1500, or within 800 mm). The goalie is judged on truth
 ``SETTLE_S`` = 12 s after the roll started:
 
 - region: from the ball's heading seen from our goal centre (§4.1.2: left > 38 deg, centre
@@ -31,7 +33,15 @@ from sim2d.scenarios.common import add_goalie, roll_to
 SETTLE_S = 12.0
 POS_TOL_MM = 200.0
 HEADING_TOL_DEG = 45.0
-TARGETS = {"left": (-2670.0, 520.0), "centre": (-2600.0, 0.0), "right": (-2670.0, -520.0)}
+# §4.1.2's targets as (distance in front of our goal line, y): (-2670, +-520) and (-2600, 0) on spl2011
+TARGETS_FROM_GOAL = {"left": (330.0, 520.0), "centre": (400.0, 0.0), "right": (330.0, -520.0)}
+
+
+def targets(goal_x: float = -3000.0) -> dict[str, tuple[float, float]]:
+    return {r: (goal_x + dx, y) for r, (dx, y) in TARGETS_FROM_GOAL.items()}
+
+
+TARGETS = targets()   # the report's field
 
 
 def regions_for(bx: float, by: float, goal_x: float = -3000.0) -> list[str]:
@@ -47,7 +57,8 @@ def regions_for(bx: float, by: float, goal_x: float = -3000.0) -> list[str]:
 
 def classify(gx: float, gy: float, gth: float, bx: float, by: float, goal_x: float = -3000.0) -> dict:
     regs = regions_for(bx, by, goal_x)
-    dists = {r: math.hypot(gx - TARGETS[r][0], gy - TARGETS[r][1]) for r in regs}
+    tg = targets(goal_x)
+    dists = {r: math.hypot(gx - tg[r][0], gy - tg[r][1]) for r in regs}
     region = min(dists, key=dists.get)
     pos_ok = dists[region] <= POS_TOL_MM
     bearing = math.degrees(wrap(math.atan2(by - gy, bx - gx) - gth))
@@ -58,19 +69,20 @@ def classify(gx: float, gy: float, gth: float, bx: float, by: float, goal_x: flo
 
 
 def stage(sim: Simulation, *, trials: int = 12, progress=None) -> list[dict]:
-    goalie = add_goalie(sim, x=-2600.0)
+    gx = -sim.world.field.length_mm / 2
+    goalie = add_goalie(sim, x=gx + TARGETS_FROM_GOAL["centre"][0])
     sim.set_game("playing", "normal")
     out = []
     for i in range(trials):
         rng = np.random.default_rng([sim.seed, i, 2000])
         sim.reseed(i)
         x0, y0 = float(rng.uniform(-300, 300)), float(rng.uniform(-1500, 1500))
-        x1, y1 = float(rng.uniform(-1900, -400)), float(rng.uniform(-1700, 1700))
+        x1, y1 = gx + float(rng.uniform(1100, 2600)), float(rng.uniform(-1700, 1700))
         roll_to(sim, x0, y0, x1, y1)
         sim.run(round(SETTLE_S * 30), progress=progress)
         b = goalie.body
         bx, by = sim.world.ball_xy
-        res = classify(b.x, b.y, b.theta, bx, by, -sim.world.field.length_mm / 2)
+        res = classify(b.x, b.y, b.theta, bx, by, gx)
         d = goalie.outputs.decision
         res.update({"trial": i, "ball_x_mm": round(bx, 1), "ball_y_mm": round(by, 1),
                     "goalie_x_mm": round(b.x, 1), "goalie_y_mm": round(b.y, 1),
