@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from behaviour.config import BehaviourConfig
+from behaviour.intercept import Intercept
 from behaviour.localise import localised, pose_sd
 from behaviour.striker import StrikerMemory
 from replay.core.geometry import to_robot
@@ -145,15 +146,24 @@ def apply_dwell(cfg: BehaviourConfig, m: GoalieMemory, action: str, now: int) ->
 
 def decision(tick: Tick, state: str, action: str, reason: str, head: HeadCommand, *,
              walk: Optional[WalkCommand] = None, target: Optional[tuple[float, float, float]] = None,
-             region: Optional[str] = None, poi: Optional[float] = None, confirm: int = 0,
+             region: Optional[str] = None, intercept: Optional[Intercept] = None, confirm: int = 0,
              kick: Optional[str] = None) -> GoalieDecision:
     tx = ty = tt = None
     if target is not None:
         tx, ty, tt = (float(t) for t in target)
     return GoalieDecision(frame=tick.frame, state=state, action=action, reason=reason, head=head,
                           walk=walk, target_x_mm=tx, target_y_mm=ty, target_theta_rad=tt,
-                          region=region, intercept_y_mm=None if poi is None else float(poi),
+                          region=region, **_intercept_fields(intercept),
                           confirm_frames=int(confirm), kick=kick)
+
+
+def _intercept_fields(ic: Optional[Intercept]) -> dict[str, Optional[float]]:
+    """The decision's crossing point, in the frame its rule computed it in."""
+    if ic is None or ic.poi_y_mm is None:
+        return {}
+    if ic.frame == "field":
+        return {"field_intercept_x_mm": float(ic.line_x_mm), "field_intercept_y_mm": float(ic.poi_y_mm)}
+    return {"rel_intercept_y_mm": float(ic.poi_y_mm)}
 
 
 def walk_to(v: View, tx: float, ty: float, turn: float) -> WalkCommand:

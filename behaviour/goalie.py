@@ -33,7 +33,7 @@ from behaviour.common import (
     walk_to,
 )
 from behaviour.config import BehaviourConfig
-from behaviour.intercept import Confirmed, confirm_block, intercept_field, intercept_robot
+from behaviour.intercept import Confirmed, Intercept, confirm_block, intercept_field, intercept_robot
 from behaviour.localise import localise_trigger
 from behaviour.penalty import penalty_step
 from behaviour.regions import ball_heading_deg, between_posts, classify_region, in_box, region_target
@@ -71,7 +71,7 @@ class _Step:
 
     def __init__(self, m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig, upd: dict[str, Any]):
         self.m, self.tick, self.v, self.cfg, self.upd, self.now = m, tick, v, cfg, upd, v.now
-        self._poi: Optional[float] = None
+        self._poi: Optional[Intercept] = None
         self.note = ""                          # an event of this tick the decision must mention
         if v.source is not None:
             self.head = track_head(cfg, v, upd["camera"])
@@ -123,7 +123,7 @@ class _Step:
         if c.fire is not None:
             upd.update(block_action=c.fire, block_ns=now, attacking=False, striker=None,
                        localise_start_ns=None, localise_rule=0)
-            return self.out("defend", c.fire, c.text, poi=self._poi, confirm=c.count)
+            return self.out("defend", c.fire, c.text, intercept=self._poi, confirm=c.count)
         attack = self.attack()
         if attack is not None:
             return attack
@@ -158,7 +158,7 @@ class _Step:
                 ic = intercept_field(cfg, v.px, v.py, v.pth, v.rx, v.ry, v.vx, v.vy, cfg.min_approach_speed_mm_s)
             else:
                 ic = intercept_robot(cfg, v.rx, v.ry, v.vx, v.vy, cfg.min_approach_speed_mm_s)
-            self._poi = ic.poi_y_mm
+            self._poi = ic
             c = confirm_block(ic, m.confirm_action, m.confirm_count, cfg.confirm_frames,
                               cfg.dive_distance_mm, cfg.squat_distance_mm)
         self.upd.update(confirm_action=c.action, confirm_count=c.count)
@@ -292,7 +292,7 @@ class _Step:
         if v.dist < cfg.defend_distance_mm:
             return self.out("defend", "sit", f"defend: ball {v.dist:.0f} mm < {cfg.defend_distance_mm:g} mm, "
                             f"in position ({reg}), {face}: sit; {c.text}{note}",
-                            region=reg, poi=self._poi, confirm=c.count)
+                            region=reg, intercept=self._poi, confirm=c.count)
         return self.out("patrol", "stand", f"patrol: at {reg} target ({reg_why}); ball {v.dist:.0f} mm >= "
                         f"{cfg.defend_distance_mm:g} mm: stand{note}", region=reg)
 

@@ -31,9 +31,11 @@ from replay.core.geometry import rotate, to_field, to_robot
 @dataclass(frozen=True, slots=True)
 class Intercept:
     action: Optional[str]        # "dive_left", "dive_right", "squat" or None (no block)
-    poi_y_mm: Optional[float]    # crossing point (robot y, or field y for the field rule)
+    poi_y_mm: Optional[float]    # crossing point: robot y on x = 0 (robot rule), field y on the goal line (field rule)
     distance_mm: float           # robot-relative ball distance
     reason: str
+    frame: str = "robot"         # which frame poi_y_mm is in: "robot" or "field"
+    line_x_mm: float = 0.0       # the line crossed: robot x = 0, or the goal line's field x
 
 
 def choose_block(cfg: BehaviourConfig, poi: float, label: str, half_width: float) -> tuple[Optional[str], str]:
@@ -73,17 +75,20 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     fvx, fvy = rotate(vx, vy, rtheta)
     x_new, y_new = x_abs + fvx * t, y_abs + fvy * t
     if not x_new < x_abs or not (x_abs - x_new) > min_speed * t:
-        return Intercept(None, None, dist, f"field x_new {x_new:.0f} mm >= x_abs {x_abs:.0f} mm: ball not coming")
+        return Intercept(None, None, dist, f"field x_new {x_new:.0f} mm >= x_abs {x_abs:.0f} mm: ball not coming",
+                         "field", cfg.goal_line_x_mm)
     a = y_new - y_abs
     b = x_abs - x_new                      # > 0 here
     c = a * x_abs + b * y_abs
     poi = (c - cfg.goal_line_x_mm * a) / b  # the report's (C + 3000 A) / B for x = -3000
     if not abs(poi) < cfg.field_post_y_mm:
         return Intercept(None, poi, dist,
-                         f"|field POI_y| {abs(poi):.0f} mm >= {cfg.field_post_y_mm:g} mm: no block")
+                         f"|field POI_y| {abs(poi):.0f} mm >= {cfg.field_post_y_mm:g} mm: no block",
+                         "field", cfg.goal_line_x_mm)
     _, side_y = to_robot(cfg.goal_line_x_mm, poi, rx, ry, rtheta)
     action, why = choose_block(cfg, side_y, "POI robot y", math.inf)
-    return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}")
+    return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}",
+                     "field", cfg.goal_line_x_mm)
 
 
 @dataclass(frozen=True, slots=True)

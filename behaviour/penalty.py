@@ -65,6 +65,6 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
     upd.update(confirm_action=c.action, confirm_count=c.count)
     if c.fire is not None:
         upd.update(penalty_block=c.fire, penalty_block_ns=now)
-        return out(c.fire, f"penalty: {c.text}", head, poi=ic.poi_y_mm, confirm=c.count)
+        return out(c.fire, f"penalty: {c.text}", head, intercept=ic, confirm=c.count)
     return out("sit", f"penalty: stay at the placed spot, sit; {c.text}", head,
-               poi=ic.poi_y_mm, confirm=c.count)
+               intercept=ic, confirm=c.count)

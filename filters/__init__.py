@@ -6,7 +6,7 @@ Public API (docs/interfaces.md, docs/filters.md):
 * ``filters.ukf``: ``UnscentedKalmanFilter`` (filterpy conventions, batched fx/hx)
 * ``filters.ball``: ``BallState``, ``ball_step(state, tick, cfg) -> (state, BallEstimate)``
 * ``filters.team``: ``TeamState``, ``team_step(state, tick, own, cfg) -> (state, TeamBall)``,
-  ``team_packet(tick, own, cfg) -> TeamPacket``
+  ``team_packet(tick, own, state, cfg) -> TeamPacket``
 """
 
 from filters.ball import BallState, ball_step

@@ -7,9 +7,15 @@ Each contributor i gives a field-frame position x_i and a scalar variance sigma_
 * The own robot's sigma^2 is the mean eigenvalue (trace / 2) of its ball covariance (robot
   frame; the trace is rotation invariant), plus the pose's position variance (trace / 2 of
   the pose covariance's x-y block), plus the pose heading variance times the ball distance
-  squared (a heading error swings the ball sideways).
+  squared (a heading error swings the ball sideways), plus ``team_age_var_mm2_s`` per second
+  since the own ball was last seen. Without that last term a ball lost 5 s ago kept 69-86 %
+  of the weight against a teammate that sees it, and was broadcast as if it were fresh: the
+  stationary mode's variance barely grows while unseen (ours; docs/filters.md).
 * A teammate's packet is kept until it is older than ``team_max_age_s``; its variance grows
-  by ``team_age_var_mm2_s`` per second of age.
+  by ``team_age_var_mm2_s`` per second of age. Its age runs from its *effective* send time,
+  ``min(sent_ns, received)``: a packet cannot have been sent after it arrived, so a sender
+  whose clock runs ahead cannot lock its slot with a packet "from the future" (it used to
+  hold a stale ball for 5 s while every fresh packet was ignored as older).
 * Every sigma_i^2 is clipped to [team_min_var_mm2, team_invalid_var_mm2) and contributors
   with a non-finite position or variance are dropped (as are non-positive variances: a negative
   variance is a corrupt packet, not a certain one), so var > 0 by construction.
@@ -17,6 +23,7 @@ Each contributor i gives a field-frame position x_i and a scalar variance sigma_
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -26,8 +33,21 @@ from replay.core.tick import Tick
 
 
 @dataclass(frozen=True)
+class Held:
+    """A teammate's newest packet and its effective send time (never after its arrival)."""
+
+    packet: r.TeamPacket
+    sent_ns: int
+
+
+@dataclass(frozen=True)
 class TeamState:
-    packets: tuple[r.TeamPacket, ...] = ()      # newest packet per sender, sorted by sender
+    held: tuple[Held, ...] = ()                 # newest packet per sender, sorted by sender
+    own_seen_ns: Optional[int] = None           # when the own ball was last seen
+
+    @property
+    def packets(self) -> tuple[r.TeamPacket, ...]:
+        return tuple(h.packet for h in self.held)
 
 
 def own_variance(tick: Tick, own: r.BallEstimate) -> float:
@@ -37,7 +57,10 @@ def own_variance(tick: Tick, own: r.BallEstimate) -> float:
     pose = tick.pose
     if pose is not None:
         pc = pose.cov
-        var += 0.5 * (pc[0][0] + pc[1][1]) + pc[2][2] * (own.x_mm ** 2 + own.y_mm ** 2)
+        try:
+            var += 0.5 * (pc[0][0] + pc[1][1]) + pc[2][2] * (own.x_mm ** 2 + own.y_mm ** 2)
+        except (IndexError, TypeError):        # a malformed pose covariance: no pose term
+            return math.inf
     return var
 
 
@@ -50,9 +73,28 @@ def _usable(x: float, y: float, var: float, cfg: FilterConfig) -> bool:
             and 0.0 < var < cfg.team_invalid_var_mm2)
 
 
-def team_packet(tick: Tick, own: r.BallEstimate, cfg: FilterConfig) -> r.TeamPacket:
-    """What this robot broadcasts: its field-frame ball and variance, sent now."""
-    var = own_variance(tick, own) if own.valid else cfg.team_invalid_var_mm2
+def _own_seen_ns(state: Optional[TeamState], tick: Tick, own: r.BallEstimate) -> Optional[int]:
+    if own.valid and own.seen:
+        return tick.time_ns
+    return state.own_seen_ns if state is not None else None
+
+
+def own_term(tick: Tick, own: r.BallEstimate, seen_ns: Optional[int], cfg: FilterConfig) -> float:
+    """The own ball's field-frame variance as the team ball weighs it: its filter variance and
+    pose terms, plus the time since it was last seen at ``team_age_var_mm2_s``."""
+    var = own_variance(tick, own)
+    if seen_ns is not None:
+        var += cfg.team_age_var_mm2_s * max(tick.time_ns - seen_ns, 0) * 1e-9
+    return var
+
+
+def team_packet(tick: Tick, own: r.BallEstimate, state: Optional[TeamState],
+                cfg: FilterConfig) -> r.TeamPacket:
+    """What this robot broadcasts: its field-frame ball and variance (``own_term``, so a ball
+    not seen for a while goes out with the uncertainty it has), sent now. ``state`` is the
+    team state after this tick's ``team_step``."""
+    seen_ns = state.own_seen_ns if state is not None else None
+    var = own_term(tick, own, seen_ns, cfg) if own.valid else cfg.team_invalid_var_mm2
     x, y = float(own.field_x_mm), float(own.field_y_mm)
     if not _usable(x, y, var, cfg):
         x, y, var = 0.0, 0.0, cfg.team_invalid_var_mm2
@@ -63,24 +105,23 @@ def team_packet(tick: Tick, own: r.BallEstimate, cfg: FilterConfig) -> r.TeamPac
 def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
               cfg: FilterConfig) -> tuple[TeamState, r.TeamBall]:
     now = tick.time_ns
-    latest = {p.sender: p for p in (state.packets if state is not None else ())}
-    for p in tick.team_rx:
+    latest = {h.packet.sender: h for h in (state.held if state is not None else ())}
+    for p in tick.team_rx:                      # arrival order; each arrived by this tick
         if p.sender == tick.robot:
             continue
+        sent = min(p.sent_ns, now)
         old = latest.get(p.sender)
-        if old is None or p.sent_ns >= old.sent_ns:
-            latest[p.sender] = p
-    kept = []
-    for sender in sorted(latest):
-        p = latest[sender]
-        if (now - p.sent_ns) * 1e-9 <= cfg.team_max_age_s:
-            kept.append(p)
+        if old is None or sent >= old.sent_ns:
+            latest[p.sender] = Held(p, sent)
+    kept = tuple(latest[s] for s in sorted(latest) if (now - latest[s].sent_ns) * 1e-9 <= cfg.team_max_age_s)
+    seen_ns = _own_seen_ns(state, tick, own)
 
     terms: list[tuple[int, float, float, float]] = []
     if own.valid:
-        terms.append((tick.robot, float(own.field_x_mm), float(own.field_y_mm), own_variance(tick, own)))
-    for p in kept:
-        age = max((now - p.sent_ns) * 1e-9, 0.0)
+        terms.append((tick.robot, float(own.field_x_mm), float(own.field_y_mm),
+                      own_term(tick, own, seen_ns, cfg)))
+    for h in kept:
+        p, age = h.packet, (now - h.sent_ns) * 1e-9
         terms.append((p.sender, float(p.ball_x_mm), float(p.ball_y_mm),
                       float(p.ball_var_mm2) + cfg.team_age_var_mm2_s * age))
 
@@ -94,7 +135,7 @@ def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
         swx += inv * x
         swy += inv * y
         contributors.append(who)
-    new_state = TeamState(tuple(kept))
+    new_state = TeamState(kept, seen_ns)
     if not contributors:
         return new_state, r.TeamBall(frame=tick.frame, x_mm=0.0, y_mm=0.0,
                                      var_mm2=float(cfg.team_invalid_var_mm2), contributors=[], valid=False)

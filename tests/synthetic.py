@@ -86,7 +86,7 @@ def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_00
                 decision = r.GoalieDecision(
                     frame=frame, state=state, action=action,
                     reason=f"{state}: ball {d:.0f} mm, speed {math.hypot(bvx, bvy):.0f} mm/s",
-                    head=r.HeadCommand(mode="track"), intercept_y_mm=iy,
+                    head=r.HeadCommand(mode="track"), rel_intercept_y_mm=iy,
                     region="centre" if state != "wait" else None)
             stance = "squat" if decision is not None and decision.action == "squat" else "stand"
             tick = Tick(robot=rid, frame=frame, time_ns=t_ns, vision=vision,

@@ -160,3 +160,19 @@ def test_goalie_ignores_stationary_and_far_balls():
     assert all(d.action not in ("dive_left", "dive_right", "squat") for d in ds)
     ds = _run([(2100.0, 300.0, -900.0, 0.0)] * 10)   # beyond the 2 m defend distance
     assert all(d.confirm_frames == 0 for d in ds)
+
+
+def test_the_decision_says_which_frame_its_crossing_point_is_in():
+    """robot rule: rel_intercept_y_mm only; field rule: the point on our goal line, in field
+    coordinates, and no robot-frame y (renderers drew the field y as a robot y)."""
+    p = k.pose(-2600.0, 0.0, 0.5)                    # at the centre target, turned: frames differ
+    ball = k.ball(1000.0, -100.0, -1500.0, 0.0, at=p, mode="moving")
+    _, d = goalie_step(None, k.tick(0, at=p), ball, k.team(), SEED)
+    assert d.rel_intercept_y_mm is not None and d.field_intercept_x_mm is None
+    assert d.rel_intercept_y_mm == pytest.approx(intercept_robot(SEED, 1000.0, -100.0, -1500.0, 0.0, 0.0).poi_y_mm)
+    field = dataclasses.replace(SEED, intercept_frame="field")
+    _, d = goalie_step(None, k.tick(0, at=p), ball, k.team(), field)
+    assert d.rel_intercept_y_mm is None
+    assert d.field_intercept_x_mm == field.goal_line_x_mm == -3000.0
+    assert d.field_intercept_y_mm == pytest.approx(
+        intercept_field(field, -2600.0, 0.0, 0.5, 1000.0, -100.0, -1500.0, 0.0, 0.0).poi_y_mm)

@@ -73,7 +73,7 @@ def test_approach_from_the_left_ends_in_dive_left():
     assert got, dive.reason
     poi = _expected_poi(p, start[0] + vx * t, start[1] + vy * t, vx, vy)
     assert 100.0 < poi < 800.0
-    assert int(got.group(1)) == round(poi) and abs(dive.intercept_y_mm - poi) < 1e-6
+    assert int(got.group(1)) == round(poi) and abs(dive.rel_intercept_y_mm - poi) < 1e-6
     before = log[-2]
     assert before.state == "defend" and "7/7 frames, but ball" in before.reason and "wait to dive_left" in before.reason
     states = [d.state for d in log]

@@ -214,7 +214,7 @@ def test_no_pose_is_goal_centre_and_not_localised():
 
 # ------------------------------------------------------------------ purity, floats, speed
 def _floats(d: GoalieDecision):
-    vals = [d.target_x_mm, d.target_y_mm, d.target_theta_rad, d.intercept_y_mm, d.head.yaw_rad, d.head.pitch_rad]
+    vals = [d.target_x_mm, d.target_y_mm, d.target_theta_rad, d.rel_intercept_y_mm, d.head.yaw_rad, d.head.pitch_rad]
     if d.walk is not None:
         vals += [d.walk.forward_mm, d.walk.left_mm, d.walk.turn_rad]
     return [v for v in vals if v is not None]

@@ -102,7 +102,7 @@ def test_info_text(tmp_path, capsys):
     assert err == ""
     lines = out.splitlines()
     assert lines[0] == f"file:        {path}"
-    assert "format:      offnao log v1" in lines
+    assert f"format:      offnao log v{r.FORMAT_VERSION}" in lines
     assert "messages:    289" in lines
     assert "duration:    2.000 s" in lines
     assert "robots:      1 (goalie, team 18), 2 (striker, team 18)" in lines
@@ -125,7 +125,7 @@ def test_info_json_is_one_object_with_the_same_content(tmp_path, capsys):
                 "warnings", "messages", "truncated", "invalid_messages"):
         assert key in d, key
     assert d == json.loads(json.dumps(log_info(str(path))))
-    assert d["duration_s"] == pytest.approx(2.0) and d["format_version"] == "1"
+    assert d["duration_s"] == pytest.approx(2.0) and d["format_version"] == r.FORMAT_VERSION
 
 
 def _warned(path):
@@ -202,7 +202,7 @@ def test_metadata_passed_to_the_writer_is_kept(tmp_path):
     with LogWriter(path, metadata={"scenario": "penalty", "seed": "3"}) as w:
         w.write("/game", r.GameState(state="ready"), 0)
     d = log_info(str(path))
-    assert d["metadata"]["offnao"] == {"format_version": "1", "scenario": "penalty", "seed": "3"}
+    assert d["metadata"]["offnao"] == {"format_version": r.FORMAT_VERSION, "scenario": "penalty", "seed": "3"}
 
 
 def test_empty_offnao_log(tmp_path):
@@ -210,7 +210,7 @@ def test_empty_offnao_log(tmp_path):
     LogWriter(path).close()
     d = log_info(str(path))
     assert d["messages"] == 0 and d["duration_s"] == 0.0 and d["topics"] == []
-    assert d["format_version"] == "1" and d["start_ns"] is None
+    assert d["format_version"] == r.FORMAT_VERSION and d["start_ns"] is None
 
 
 # ------------------------------------------------------------------ truncated logs

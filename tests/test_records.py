@@ -75,7 +75,7 @@ SAMPLES: dict[type, list[r.Record]] = {
                                             pitch_rad=-0.0),
                          walk=r.WalkCommand(forward_mm=-0.0, left_mm=1e-300, turn_rad=0.5),
                          target_x_mm=-2800.0, target_y_mm=1.0, target_theta_rad=0.0,
-                         region="left", intercept_y_mm=312.5, confirm_frames=3,
+                         region="left", rel_intercept_y_mm=312.5, confirm_frames=3,
                          kick="kick_side"),
     ],
 }

@@ -186,11 +186,22 @@ def test_frames():
 
 def test_goalie_line():
     pose = np.array([[-2800.0, 0.0, 0.0]])
-    g = draw.goalie_line(pose, [250.0])
-    assert np.allclose(g.point, [[-2800.0, 250.0]])
+    g = draw.goalie_line(pose)
     assert np.allclose(g.squat[0], [[-2800, -100], [-2800, 100]])
     assert np.allclose(g.dive[0], [[[-2800, -800], [-2800, -100]], [[-2800, 100], [-2800, 800]]])
-    assert np.isnan(draw.goalie_line(pose, [np.nan]).point).all()
+
+
+def test_intercept_points_follow_the_rule_that_made_them():
+    """The robot rule's y lies on the robot's own line through its pose; the field rule's
+    point is on the goal line as it is. (The field rule's y was drawn as robot-frame: 570 mm
+    off in the review's example, a goalie at (-2700, 300) turned 0.5 rad.)"""
+    pose = np.array([[-2700.0, 300.0, 0.5], [-2700.0, 300.0, 0.5], [-2700.0, 300.0, 0.5]])
+    rel = np.array([250.0, np.nan, np.nan])
+    fld = np.array([[np.nan, np.nan], [-3000.0, -120.0], [np.nan, np.nan]])
+    pts = draw.intercept_points(pose, rel, fld)
+    assert pts[0] == pytest.approx([-2700.0 - 250.0 * math.sin(0.5), 300.0 + 250.0 * math.cos(0.5)])
+    assert pts[1] == pytest.approx([-3000.0, -120.0])
+    assert np.isnan(pts[2]).all()
 
 
 def test_field_layers():

@@ -126,4 +126,4 @@ def test_a_seeking_read_still_sees_the_format_metadata(tmp_path):
     rd = LogReader(p, start_ns=t_mid)
     msgs = list(rd)
     assert msgs and min(m.log_time_ns for m in msgs) >= t_mid
-    assert rd.stats.metadata.get("offnao", {}).get("format_version") == "1"
+    assert rd.stats.metadata.get("offnao", {}).get("format_version") == r.FORMAT_VERSION

@@ -17,12 +17,12 @@ CFG = filter_preset("physical")
 S = 1_000_000_000
 
 
-def est(fx, fy, var=100.0, x=1000.0, y=0.0, valid=True):
+def est(fx, fy, var=100.0, x=1000.0, y=0.0, valid=True, seen=True):
     cov = [[var, 0.0], [0.0, var]]
     m = r.ModeEstimate(x=[x, y, 0.0, 0.0], cov=[[var, 0, 0, 0], [0, var, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
     return r.BallEstimate(frame=0, mode="stationary", weight=0.0, x_mm=x, y_mm=y, vx_mm_s=0.0, vy_mm_s=0.0,
-                          cov=cov, moving=m, stationary=r.ModeEstimate(x=[x, y], cov=cov), seen=True,
-                          frames_since_seen=0, field_x_mm=fx, field_y_mm=fy, valid=valid)
+                          cov=cov, moving=m, stationary=r.ModeEstimate(x=[x, y], cov=cov), seen=seen,
+                          frames_since_seen=0 if seen else 30, field_x_mm=fx, field_y_mm=fy, valid=valid)
 
 
 def pose(var_xy=0.0, var_th=0.0):
@@ -54,7 +54,7 @@ def test_own_variance_includes_pose_variance():
     assert own_variance(tk(), e) == pytest.approx(100.0)
     assert own_variance(tk(p=pose(50.0)), e) == pytest.approx(150.0)
     assert own_variance(tk(p=pose(50.0, 1e-3)), e) == pytest.approx(150.0 + 1e-3 * 2000.0 ** 2)
-    p = team_packet(tk(p=pose(50.0), robot=4), e, CFG)
+    p = team_packet(tk(p=pose(50.0), robot=4), e, None, CFG)
     assert (p.sender, p.sent_ns, p.ball_x_mm, p.ball_var_mm2) == (4, 10 * S, 1000.0, pytest.approx(150.0))
 
 
@@ -83,7 +83,7 @@ def test_newest_packet_per_sender_and_own_echo_ignored():
 
 
 def test_invalid_own_estimate_sends_no_ball():
-    p = team_packet(tk(), est(5.0, 5.0, valid=False), CFG)
+    p = team_packet(tk(), est(5.0, 5.0, valid=False), None, CFG)
     assert p.ball_var_mm2 == CFG.team_invalid_var_mm2
     echoed = r.TeamPacket(sender=3, ball_x_mm=p.ball_x_mm, ball_y_mm=p.ball_y_mm,
                           ball_var_mm2=p.ball_var_mm2, sent_ns=p.sent_ns)
@@ -116,5 +116,38 @@ def test_property_variance_positive_and_mean_inside_contributors(packets, own_in
         for p in state.packets:                                            # fusing never adds doubt
             if p.sender in tb.contributors:
                 assert tb.var_mm2 <= max(p.ball_var_mm2, CFG.team_min_var_mm2) + CFG.team_age_var_mm2_s * 3.0
-    pk = team_packet(tick, own, CFG)
+    pk = team_packet(tick, own, state, CFG)
     assert pk.ball_var_mm2 > 0.0 and math.isfinite(pk.ball_var_mm2 + pk.ball_x_mm + pk.ball_y_mm)
+
+
+def test_a_packet_stamped_in_the_future_does_not_lock_its_senders_slot():
+    """A sender whose clock runs 10 s ahead: its packet counts as sent when it arrived, and
+    the next, fresh packet replaces it (it used to be ignored as 'older' for 5 s)."""
+    own = est(0.0, 0.0, valid=False)
+    st_, tb = team_step(None, tk(t_ns=10 * S, rx=[pkt(2, 100.0, 0.0, 100.0, sent_ns=20 * S)]), own, CFG)
+    assert tb.x_mm == pytest.approx(100.0) and tb.var_mm2 == pytest.approx(100.0)   # age 0, not negative
+    st_, tb = team_step(st_, tk(t_ns=10 * S + S // 3, rx=[pkt(2, 900.0, 0.0, 100.0, sent_ns=10 * S + S // 3)]),
+                        own, CFG)
+    assert tb.x_mm == pytest.approx(900.0)
+    # and it ages from its arrival: gone team_max_age_s after it, not after its stamp
+    st_, _ = team_step(None, tk(t_ns=10 * S, rx=[pkt(2, 100.0, 0.0, 100.0, sent_ns=20 * S)]), own, CFG)
+    _, tb = team_step(st_, tk(t_ns=10 * S + int((CFG.team_max_age_s + 0.1) * S)), own, CFG)
+    assert not tb.valid
+
+
+def test_a_ball_unseen_for_5_s_loses_its_weight_and_is_broadcast_uncertain():
+    """Own ball last seen 5 s ago (a stationary estimate with a small filter variance), a
+    teammate seeing it now: the own share of the weight was 69-86 %; now it is below 1 %."""
+    seen = est(0.0, 0.0, var=2000.0, seen=True)
+    st_, _ = team_step(None, tk(t_ns=10 * S), seen, CFG)
+    stale = est(0.0, 0.0, var=2000.0, seen=False)
+    tick = tk(t_ns=15 * S, rx=[pkt(2, 1000.0, 0.0, 10000.0, sent_ns=15 * S)])
+    st_, tb = team_step(st_, tick, stale, CFG)
+    own_w = 1.0 / (2000.0 + CFG.team_age_var_mm2_s * 5.0)
+    mate_w = 1.0 / 10000.0
+    assert tb.x_mm == pytest.approx(1000.0 * mate_w / (own_w + mate_w))
+    assert own_w / (own_w + mate_w) < 0.01 and tb.x_mm > 990.0
+    pk = team_packet(tick, stale, st_, CFG)
+    assert pk.ball_var_mm2 == pytest.approx(2000.0 + CFG.team_age_var_mm2_s * 5.0)
+    # a ball seen this tick goes out with its filter variance alone
+    assert team_packet(tick, seen, team_step(st_, tick, seen, CFG)[0], CFG).ball_var_mm2 == pytest.approx(2000.0)

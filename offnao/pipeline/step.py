@@ -35,7 +35,7 @@ def step(state: Optional[PipelineState], tick: Tick, cfg: PipelineConfig) -> tup
     state = state or PipelineState()
     ball_state, ball = ball_step(state.ball, tick, cfg.filters)
     team_state, team_ball = team_step(state.team, tick, ball, cfg.filters)
-    packet = team_packet(tick, ball, cfg.filters)
+    packet = team_packet(tick, ball, team_state, cfg.filters)
     goalie_state, decision = state.goalie, None
     if tick.role == "goalie":
         goalie_state, decision = goalie_step(state.goalie, tick, ball, team_ball, cfg.behaviour)

@@ -119,13 +119,10 @@ class GoalieLine:
 
     squat: np.ndarray   # (N, 2, 2): the squat range segment, y in [-100, 100]
     dive: np.ndarray    # (N, 2, 2, 2): two segments, y in [-800, -100] and [100, 800]
-    point: np.ndarray   # (N, 2): the intercept point (nan where none)
 
 
-def goalie_line(pose: np.ndarray, intercept_y: np.ndarray,
-                squat_mm: float = SQUAT_RANGE_MM, dive_mm: float = DIVE_RANGE_MM) -> GoalieLine:
-    """Squat and dive ranges on the robot's x = 0 line, and the intercept point
-    (intercept_y is robot-relative y on that line; nan where the decision has none)."""
+def goalie_line(pose: np.ndarray, squat_mm: float = SQUAT_RANGE_MM, dive_mm: float = DIVE_RANGE_MM) -> GoalieLine:
+    """Squat and dive ranges on the robot's x = 0 line, in the field frame."""
     pose = np.asarray(pose, dtype=np.float64)
     n = len(pose)
     ys = np.array([-dive_mm, -squat_mm, squat_mm, dive_mm])
@@ -134,9 +131,20 @@ def goalie_line(pose: np.ndarray, intercept_y: np.ndarray,
     f = robot_to_field(pose, rel)                              # (N, 4, 2)
     squat = f[:, 1:3]
     dive = np.stack([f[:, 0:2], f[:, 2:4]], 1)
-    iy = np.asarray(intercept_y, dtype=np.float64).reshape(n)
-    point = robot_to_field(pose, np.stack([np.zeros(n), iy], -1))
-    return GoalieLine(squat, dive, point)
+    return GoalieLine(squat, dive)
+
+
+def intercept_points(pose: np.ndarray, rel_y: np.ndarray, field_xy: np.ndarray) -> np.ndarray:
+    """(N, 2) field-frame crossing points of the decisions: the robot rule's ``rel_y`` on the
+    robot's line x = 0 through the pose, or the field rule's point ``field_xy`` as it is (nan
+    where a decision has neither)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    rel_y = np.asarray(rel_y, dtype=np.float64).reshape(-1)
+    out = np.asarray(field_xy, dtype=np.float64).reshape(-1, 2).copy()
+    robot = np.isfinite(rel_y)
+    if robot.any():
+        out[robot] = robot_to_field(pose[robot], np.stack([np.zeros(int(robot.sum())), rel_y[robot]], -1))
+    return out
 
 
 # ---------------------------------------------------------------- field

@@ -128,12 +128,12 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) ->
             cv2.circle(img, _pt(p), 6 if chosen else 4, col, -1, aa)
     if a.has_decision[i] and a.has_pose[i]:
         pose = a.pose[[i]]
-        gl = draw.goalie_line(pose, a.intercept_y[[i]])
+        gl = draw.goalie_line(pose)
         for seg in gl.dive[0]:
             cv2.line(img, _pt(cv.px(seg[0])), _pt(cv.px(seg[1])), draw.bgr(draw.DIVE), 2, aa)
         cv2.line(img, _pt(cv.px(gl.squat[0, 0])), _pt(cv.px(gl.squat[0, 1])), draw.bgr(draw.SQUAT), 3, aa)
-        if np.isfinite(a.intercept_y[i]) and a.ball_valid[i]:
-            ip = cv.px(gl.point[0])
+        if np.isfinite(a.intercept_field[i, 0]) and a.ball_valid[i]:
+            ip = cv.px(a.intercept_field[i])
             cv2.line(img, _pt(cv.px(a.est_field[i])), _pt(ip), draw.bgr(draw.INTERCEPT), 1, aa)
             cv2.circle(img, _pt(ip), 6, draw.bgr(draw.INTERCEPT), -1, aa)
 

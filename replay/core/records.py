@@ -16,7 +16,7 @@ from typing import Literal, Optional
 
 import msgspec
 
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"   # v2: the intercept point named by frame (docs/log-format.md, "Versions")
 
 Camera = Literal["top", "bottom"]
 Stance = Literal[
@@ -185,7 +185,11 @@ class GoalieDecision(Record, frozen=True):
     target_y_mm: Optional[float] = None
     target_theta_rad: Optional[float] = None
     region: Optional[str] = None
-    intercept_y_mm: Optional[float] = None
+    # §4.1.4's crossing point, in the frame of the rule that computed it: the robot rule's
+    # y on the robot's own line (x = 0), or the field rule's point on our goal line
+    rel_intercept_y_mm: Optional[float] = None
+    field_intercept_x_mm: Optional[float] = None
+    field_intercept_y_mm: Optional[float] = None
     confirm_frames: int = 0
     kick: Optional[str] = None
 

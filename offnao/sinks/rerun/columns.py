@@ -50,7 +50,8 @@ class RobotColumns:
     action: list = field(default_factory=list)
     reason: list = field(default_factory=list)
     region: list = field(default_factory=list)
-    intercept_y: list = field(default_factory=list)
+    rel_intercept_y: list = field(default_factory=list)     # robot rule: y on the robot's line
+    field_intercept: list = field(default_factory=list)     # field rule: (x, y) on the goal line
     stance: list = field(default_factory=list)
     mode: list = field(default_factory=list)
     truth_self: list = field(default_factory=list)    # this robot's true (x, y), nan if none
@@ -101,7 +102,8 @@ class RobotColumns:
         self.action.append(d.action if d else None)
         self.reason.append(d.reason if d else None)
         self.region.append(d.region if d else None)
-        self.intercept_y.append(_f(d.intercept_y_mm) if d else NAN)
+        self.rel_intercept_y.append(_f(d.rel_intercept_y_mm) if d else NAN)
+        self.field_intercept.append((_f(d.field_intercept_x_mm), _f(d.field_intercept_y_mm)) if d else (NAN, NAN))
         self.stance.append(tick.motion.stance if tick.motion is not None else None)
 
         me = res.truth_robots.get(tick.robot) if res.truth_robots else None
@@ -147,7 +149,9 @@ class RobotColumns:
             team_valid=a(self.team_valid, dtype=bool),
             has_decision=a(self.has_decision, dtype=bool),
             state=list(self.state), action=list(self.action), reason=list(self.reason),
-            region=list(self.region), intercept_y=a(self.intercept_y, dtype=np.float64),
+            region=list(self.region),
+            intercept_field=draw.intercept_points(pose, a(self.rel_intercept_y, dtype=np.float64),
+                                                  a(self.field_intercept, dtype=np.float64).reshape(-1, 2)),
             stance=list(self.stance), mode=list(self.mode),
             truth_self=a(self.truth_self, dtype=np.float64).reshape(-1, 2),
             truth_ball=a(self.truth_ball, dtype=np.float64).reshape(-1, 4),
@@ -184,7 +188,7 @@ class RobotArrays:
     action: list
     reason: list
     region: list
-    intercept_y: np.ndarray
+    intercept_field: np.ndarray       # (N, 2) the decision's crossing point, field frame (nan: none)
     stance: list
     mode: list
     truth_self: np.ndarray

@@ -99,13 +99,12 @@ def send_robot(sink, a: RobotArrays) -> None:
                                                              draw_order=10))
             static(f"{g}/intercept_line", rr.LineStrips2D.from_fields(colors=_u32(draw.INTERCEPT, 200),
                                                                       radii=-1.5, draw_order=10))
-        gl = draw.goalie_line(a.pose[hd], a.intercept_y[hd])
+        gl = draw.goalie_line(a.pose[hd])
         send(f"{g}/squat_range", fr, t, rr.LineStrips2D.columns(strips=gl.squat).partition(i32(hd)))
         send(f"{g}/dive_range", fr, t, rr.LineStrips2D.columns(
             strips=gl.dive.reshape(-1, 2, 2)).partition(2 * i32(hd)))
-        hit = hd & np.isfinite(a.intercept_y) & ok
-        pt = np.full((len(fr), 2), np.nan)
-        pt[hd] = gl.point
+        hit = hd & np.isfinite(a.intercept_field[:, 0]) & ok
+        pt = a.intercept_field
         send(f"{g}/intercept", fr, t, rr.Points2D.columns(positions=pt[hit]).partition(i32(hit)))
         seg = np.stack([a.est_field[hit], pt[hit]], 1)
         send(f"{g}/intercept_line", fr, t, rr.LineStrips2D.columns(strips=seg).partition(i32(hit)))
@@ -165,14 +164,14 @@ def send_robot(sink, a: RobotArrays) -> None:
             text = [f"{k[0]} → {k[1]}: {rs}" for k, rs, c in zip(keys, reasons, ch) if c]
             send(f"log/robots/{rid}/decisions", fr[hd], t[hd],
                  rr.TextLog.columns(text=text, level=["INFO"] * len(text)), mask=ch)
-        iy = a.intercept_y[hd]
+        ip = a.intercept_field[hd]
         docs = [
             f"### robot {rid} · frame {f} · t = {ti / 1e9:.3f} s\n\n"
             f"**state** `{k[0]}` · **action** `{k[1]}`"
             + (f" · **region** `{k[2]}`" if k[2] else "")
-            + (f" · **intercept y** {y:.0f} mm" if np.isfinite(y) else "")
+            + (f" · **crossing** ({p[0]:.0f}, {p[1]:.0f}) mm (field)" if np.isfinite(p[0]) else "")
             + f"\n\n{rs}"
-            for f, ti, k, rs, y in zip(fr[hd], t[hd], keys, reasons, iy)]
+            for f, ti, k, rs, p in zip(fr[hd], t[hd], keys, reasons, ip)]
         send(f"text/robots/{rid}/decision", fr[hd], t[hd],
              rr.TextDocument.columns(text=docs, media_type=["text/markdown"] * len(docs)))
 
