@@ -7,10 +7,11 @@ from pathlib import Path
 
 import av
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 from offnao.sinks import shapes as draw  # noqa: E402
-from offnao.sinks.video import write_mp4  # noqa: E402
+from offnao.sinks.video import NothingToDraw, write_mp4  # noqa: E402
 
 import synthetic  # noqa: E402
 
@@ -54,6 +55,7 @@ def test_lowest_robot_without_goalie(tmp_path):
     assert s.robot == 2 and s.frames == 10
 
 
-def test_empty(tmp_path):
-    s = write_mp4([], tmp_path / "e.mp4")
-    assert s.frames == 0
+def test_nothing_to_draw_writes_no_video(tmp_path):
+    with pytest.raises(NothingToDraw):
+        write_mp4([], tmp_path / "e.mp4")
+    assert list(tmp_path.iterdir()) == []

@@ -25,6 +25,7 @@ def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     rp = open_replay(log, preset("physical"))
     ann = AnnotatedWriter(out / f"{stem}.annotated.mcap", source=log.name)
     done = replay_pass(rp, label=f"replay {stem}", annotated=ann, keep=True)
+    ann.close()
     rep, summary, results = done.check, done.summary, done.results
     rrd = out / f"{stem}.rrd"
     write_rrd(results, rrd, recording_name=stem, config=rp.config, field=rp.config.behaviour.geometry)

@@ -22,10 +22,22 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def _check_outputs(args) -> None:
-    for opt in ("mcap", "rrd", "video"):
-        out = getattr(args, opt)
-        if out and _same_file(out, args.log):
+    """Every output option names a distinct file in an existing directory, not the log:
+    checked before anything is read or written."""
+    given = [(opt, getattr(args, opt)) for opt in ("mcap", "rrd", "video") if getattr(args, opt) is not None]
+    for i, (opt, out) in enumerate(given):
+        if not out:
+            raise UserError(f"--{opt} needs a file name")
+        if Path(out).is_dir() or out.endswith(("/", os.sep)):
+            raise UserError(f"{out}: --{opt} names a directory, not a file")
+        parent = Path(out).parent
+        if not parent.is_dir():
+            raise UserError(f"{out}: --{opt}: no such directory {str(parent)!r}")
+        if _same_file(out, args.log):
             raise UserError(f"{out}: --{opt} would overwrite the log being replayed")
+        for other, o in given[:i]:
+            if _same_file(out, o):
+                raise UserError(f"{out}: --{opt} and --{other} name the same file")
 
 
 def add_parser(sub) -> None:
@@ -54,6 +66,22 @@ def run(args) -> int:
     _check_outputs(args)
     rp = replayer_from_args(args)
     annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
+    try:
+        status, out, lines = _replay(args, rp, annotated)
+    except BaseException:
+        if annotated:
+            annotated.abort()      # a failed replay leaves no export behind, nor replaces one
+        raise
+    if args.json:
+        print(json.dumps(out, sort_keys=True, default=str), flush=True)
+    else:
+        print("\n".join(printable(line) for line in lines), flush=True)
+    if args.serve:
+        _wait_until_stopped()
+    return status
+
+
+def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
     keep = bool(args.rrd or args.spawn or args.serve or args.video)
     done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff)
     rep, summary, results, diffs = done.check, done.summary, done.results, done.diffs
@@ -81,7 +109,7 @@ def run(args) -> int:
     lines: list[str] = []
     if args.diff:
         lines += [d.line() for d in diffs]
-        starts = _run_starts(diffs)
+        starts = run_starts(diffs)
         first = f"; they start at frames {', '.join(f'{r}:{f}' for r, f in starts[:8])}" if starts else ""
         more = f" and {len(starts) - 8} more" if len(starts) > 8 else ""
         lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones, "
@@ -91,23 +119,20 @@ def run(args) -> int:
         lines.append(rep.summary())
     lines.append(summary.line())
     lines += _file_sinks(args, results, rp.config)
+    if annotated:
+        annotated.close()
+        lines.append(f"wrote {args.mcap} (annotated log)")
     if args.json:
-        out["outputs"] = [l for l in lines if l.startswith("wrote ")]
+        out["outputs"] = [line for line in lines if line.startswith("wrote ")]
     if args.spawn or args.serve:
         url = _live(args, results, rp.config)
         lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)" if args.serve
                      else f"streaming to the native viewer at {url}")
         out["viewer"] = str(url)
-    if args.json:
-        print(json.dumps(out, sort_keys=True, default=str), flush=True)
-    else:
-        print("\n".join(printable(line) for line in lines), flush=True)
-    if args.serve:
-        _wait_until_stopped()
-    return status
+    return status, out, lines
 
 
-def _run_starts(diffs) -> list[tuple[int, int]]:
+def run_starts(diffs) -> list[tuple[int, int]]:
     """(robot, frame) where each run of consecutive differing ticks begins: the points where
     a what-if first diverges (the ticks after it follow a world that did not respond to the
     new decision, since replay is open loop)."""
@@ -121,17 +146,19 @@ def _run_starts(diffs) -> list[tuple[int, int]]:
 
 def _file_sinks(args, results: list, config=None) -> list[str]:
     lines = []
-    if args.mcap:
-        lines.append(f"wrote {args.mcap} (annotated log)")
     if args.rrd:
         from offnao.sinks.rerun.rrd import write_rrd
         s = write_rrd(results, args.rrd, recording_name=args.log, config=config, field=config.behaviour.geometry)
         lines.append(f"wrote {args.rrd} ({s})")
     if args.video:
-        from offnao.sinks.video import write_mp4
+        from offnao.sinks.video import NothingToDraw, write_mp4
         robot: Optional[int] = args.robot[0] if args.robot else None
-        s = write_mp4(results, args.video, robot=robot, field=config.behaviour.geometry)
-        lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264, robot {s.robot})")
+        try:
+            s = write_mp4(results, args.video, robot=robot, field=config.behaviour.geometry)
+        except NothingToDraw as e:
+            warn(f"{args.video} not written: {e}")
+        else:
+            lines.append(f"wrote {args.video} ({s.frames} frames, {s.width}x{s.height}, H.264, robot {s.robot})")
     return lines
 
 

@@ -42,7 +42,8 @@ def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter
 
     try:
         rep = check(feed())
-    finally:
+    except BaseException:
         if annotated:
-            annotated.close()
+            annotated.abort()
+        raise
     return ReplayPass(rep, summary, results, diffs)

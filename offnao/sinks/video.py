@@ -23,8 +23,14 @@ import numpy as np
 from offnao.sinks import shapes as draw
 from offnao.sinks.rerun.columns import RobotArrays, RobotColumns
 from replay.core.field import SPL2011, FieldGeometry
+from replay.io.atomic import AtomicPath
 
 CAPTION_PX = 48
+
+
+class NothingToDraw(ValueError):
+    """The results hold no tick of the followed robot: an empty video is not written."""
+
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -194,7 +200,19 @@ def write_mp4(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011, r
     follow, it = draw.pick_robot(results, robot)
     cv = FieldCanvas(field, size)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    out = AtomicPath(path)
+    try:
+        summary = _encode(it, out.tmp, follow, cv, fps, crf, preset)
+        out.commit()
+    except BaseException:
+        out.abort()
+        raise
+    summary.path, summary.seconds = str(path), time.perf_counter() - t0
+    return summary
+
+
+def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, crf: int,
+            preset: str) -> VideoSummary:
     cols: dict[int, RobotColumns] = {}
     latest: dict[int, RobotArrays] = {}
     frames = 0
@@ -249,4 +267,6 @@ def write_mp4(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011, r
             worker.join()
         if errors:
             raise errors[0]
-    return VideoSummary(frames, cv.width, cv.height, str(path), follow, time.perf_counter() - t0)
+    if frames == 0:
+        raise NothingToDraw(f"no ticks of robot {follow} to draw" if follow is not None else "no ticks to draw")
+    return VideoSummary(frames, cv.width, cv.height, str(path), follow)

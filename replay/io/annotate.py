@@ -49,4 +49,9 @@ class AnnotatedWriter:
                                       res.time_ns)
 
     def close(self) -> None:
+        """Finish the export and put it in place."""
         self.writer.close()
+
+    def abort(self) -> None:
+        """Throw the partial export away (the file at the path is left as it was)."""
+        self.writer.abort()

@@ -12,6 +12,7 @@ from mcap.writer import CompressionType, Writer
 
 from replay.core import records as r
 from replay.core.schemas import schema_bytes
+from replay.io.atomic import AtomicPath
 
 PathLike = Union[str, os.PathLike]
 
@@ -20,15 +21,20 @@ PathLike = Union[str, os.PathLike]
 class LogWriter:
     """Writes an offnao log. Use as a context manager; ``close`` writes the summary.
 
-    Chunks go to disk as they fill, so a run that dies leaves every finished chunk readable.
-    ``mcap_options`` are passed to mcap's ``Writer`` (tests build layout variants with them).
+    A path is written atomically (``replay.io.atomic``): the log goes to a temporary file
+    beside it and appears under its name only when ``close`` has finished it. ``abort``
+    (or leaving the ``with`` block by an exception) throws the partial log away, so a failed
+    or interrupted run never leaves a log that looks complete, and never replaces an older
+    one. A stream is written as it is. ``mcap_options`` are passed to mcap's ``Writer``
+    (tests build layout variants with them).
     """
 
     def __init__(self, path: Union[PathLike, IO[bytes]], *, chunk_size: int = 256 * 1024,
                  compression: CompressionType = CompressionType.ZSTD, library: str = "offnao",
                  metadata: Optional[dict[str, str]] = None, **mcap_options) -> None:
         self._own = not hasattr(path, "write")
-        self._stream: IO[bytes] = open(path, "wb") if self._own else path  # type: ignore[arg-type]
+        self._atomic = AtomicPath(path) if self._own else None  # type: ignore[arg-type]
+        self._stream: IO[bytes] = open(self._atomic.tmp, "wb") if self._atomic else path  # type: ignore[assignment]
         self.path = str(path) if self._own else getattr(path, "name", "<stream>")
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression,
                               **mcap_options)
@@ -87,18 +93,41 @@ class LogWriter:
                                  publish_time=int(log_time_ns), sequence=self._sequence)
 
     def close(self) -> None:
+        """Finish the log (summary, footer) and put it in place."""
         if self._closed:
             return
         self._closed = True
-        self._writer.finish()
-        if self._own:
-            self._stream.close()
+        try:
+            self._writer.finish()
+            if self._atomic is not None:
+                self._stream.close()
+                self._atomic.commit()
+        except BaseException:
+            self._discard()
+            raise
+
+    def abort(self) -> None:
+        """Throw the partial log away; the file at the path (if any) is left as it was."""
+        if self._closed:
+            return
+        self._closed = True
+        self._discard()
+
+    def _discard(self) -> None:
+        if self._atomic is not None:
+            try:
+                self._stream.close()
+            finally:
+                self._atomic.abort()
 
     def __enter__(self) -> "LogWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 def _non_finite(x, path: str = "") -> Optional[str]:

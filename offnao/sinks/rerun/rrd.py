@@ -11,6 +11,7 @@ import rerun as rr
 from offnao.sinks.rerun.blueprint import default_blueprint
 from offnao.sinks.rerun.sink import FLUSH_EVERY, RrdSummary, make_sink, peek_robots
 from replay.core.field import SPL2011, FieldGeometry
+from replay.io.atomic import AtomicPath
 
 
 def _blueprint_for(robot_list, roles, summary, field):
@@ -27,7 +28,22 @@ def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
     `threshold` (or `config`, a PipelineConfig/FilterConfig) sets the w threshold line."""
     t0 = time.perf_counter()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    out = AtomicPath(path)
+    try:
+        summary = _write(results, out.tmp, field, application_id, recording_name, robots, threshold,
+                         config, flush_every)
+        out.commit()
+    except BaseException:
+        out.abort()
+        raise
+    summary.path = str(path)
+    summary.seconds = time.perf_counter() - t0
+    summary.bytes = path.stat().st_size if path.exists() else 0
+    return summary
+
+
+def _write(results, path, field, application_id, recording_name, robots, threshold, config,
+           flush_every) -> RrdSummary:
     robot_list, roles, results = peek_robots(results, robots)
     rec = rr.RecordingStream(application_id)
     rec.save(str(path))
@@ -41,7 +57,4 @@ def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
     rec.send_blueprint(_blueprint_for(robot_list, roles, summary, field), make_active=True, make_default=True)
     rec.flush()
     rec.disconnect()
-    summary.path = str(path)
-    summary.seconds = time.perf_counter() - t0
-    summary.bytes = path.stat().st_size if path.exists() else 0
     return summary
