@@ -56,7 +56,6 @@ def test_presets():
 
 
 def test_override_through_replay_config():
-    pytest.importorskip("behaviour.config")
     from offnao.pipeline.config import load_config
     cfg = load_config("physical", overrides=["filters.mode_threshold=0.01", "filters.head_compensation=false"])
     assert cfg.filters.mode_threshold == 0.01 and cfg.filters.head_compensation is False

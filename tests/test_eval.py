@@ -5,8 +5,6 @@ import re
 
 import pytest
 
-pytest.importorskip("behaviour.goalie")
-
 from offnao.cli.main import main
 from offnao.eval.experiments import public, run_experiment, table
 from offnao.eval.runner import EvalOptions, trial_seed
@@ -70,7 +68,7 @@ def test_workers_give_identical_results(penalty3):
 
 
 def test_dask_local_cluster_identical(penalty3):
-    distributed = pytest.importorskip("distributed", reason="dask[distributed] not installed")
+    import distributed  # a test dependency (pyproject [test]): its absence is a failure
     with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         d = run_experiment("penalty", EvalOptions(seed=2, shots=3, dask=client))
@@ -138,7 +136,8 @@ def test_filters_rmse(small_filters):
 
 
 def test_report_files(tmp_path, penalty3, small_modes, small_filters):
-    plt = pytest.importorskip("matplotlib.pyplot")
+    import matplotlib.pyplot as plt  # the [report] extra, installed by make
+
     from offnao.eval.report import write_report
     patrol = run_experiment("patrol", EvalOptions(seed=2, trials=2))
     paths = write_report({"penalty": penalty3, "patrol": patrol, "modes": small_modes,

@@ -7,8 +7,6 @@ import msgspec
 import pytest
 from mcap.reader import make_reader
 
-pytest.importorskip("behaviour.goalie")
-
 from offnao.pipeline.config import preset
 from offnao.pipeline.simulate import simulate
 from offnao.pipeline.step import step

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 
+import filterpy.kalman as fp_ukf  # a test dependency: its absence is a failure, not a skip
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,9 +12,6 @@ from hypothesis import strategies as st
 
 from filters import ukf
 from filters.ukf import NonFiniteMeasurement, UnscentedKalmanFilter
-
-fp_ukf = pytest.importorskip("filterpy.kalman")
-
 
 # ---------------------------------------------------------------- three problems (batched fx/hx)
 

@@ -20,8 +20,6 @@ import rerun.blueprint as rrb
 from offnao.sinks import shapes as draw
 from replay.core.field import SPL2011, FieldGeometry
 
-HAS_STATE_VIEW = hasattr(rrb, "StateTimelineView")
-
 
 def _order(robots: Iterable[int], roles: Optional[Mapping[int, str]]) -> list[int]:
     roles = roles or {}
@@ -54,10 +52,7 @@ def default_blueprint(robots: Iterable[int], *, field: FieldGeometry = SPL2011,
     )
     goalies = [r for r in order if roles.get(r) == "goalie"] or order[:1]
     decision = rrb.TextDocumentView(origin=f"/text/robots/{goalies[0]}", name="Decision") if goalies else None
-    if HAS_STATE_VIEW:
-        states = rrb.StateTimelineView(origin="/states", name="States")
-    else:  # enum series fallback (legend in the text log)
-        states = rrb.TimeSeriesView(origin="/states", name="States")
+    states = rrb.StateTimelineView(origin="/states", name="States")
     tabs = [robot_tab(r, roles.get(r)) for r in order]
     right_top = rrb.Tabs(*tabs, active_tab=0) if tabs else rrb.TimeSeriesView(origin="/plots", name="Plots")
     left = rrb.Vertical(field_view, decision, row_shares=[3, 1]) if decision else field_view

@@ -17,7 +17,6 @@ from offnao.sinks import shapes as draw
 from offnao.sinks.rerun.columns import RobotArrays
 
 _u32 = draw.rgba32
-HAS_STATE_TIMELINE = hasattr(rr, "StateChange")
 
 # screen-space sizes (negative radii are UI points in Rerun)
 PT_CHOSEN, PT_OTHER = -6.0, -3.5
@@ -149,11 +148,7 @@ def send_robot(sink, a: RobotArrays) -> None:
             continue
         changed = [v for v, c in zip(vals, ch) if c]
         sink._note_values(name, changed)
-        if HAS_STATE_TIMELINE:
-            send(f"{s}/{name}", sub_fr, sub_t, rr.StateChange.columns(state=changed), mask=ch)
-        else:  # an enum series; the legend goes into the text log
-            codes = [sink._values[name].index(v) if v is not None else -1 for v in changed]
-            send(f"{s}/{name}", sub_fr, sub_t, rr.Scalars.columns(scalars=np.asarray(codes, float)), mask=ch)
+        send(f"{s}/{name}", sub_fr, sub_t, rr.StateChange.columns(state=changed), mask=ch)
 
     # --- decisions: text log on each change, the full current decision as a document
     if hd.any():
@@ -177,7 +172,7 @@ def send_robot(sink, a: RobotArrays) -> None:
 
 
 def send_state_styles(sink) -> None:
-    """Colours for the state lanes (StateConfiguration), or the enum legend as text."""
+    """Colours for the state lanes (StateConfiguration)."""
     for rid in sorted(sink.cols):
         for name in ("mode", "stance", "state", "action"):
             path = f"states/robots/{rid}/{name}"
@@ -188,8 +183,4 @@ def send_state_styles(sink) -> None:
                 colours = np.array([_u32(draw.MOVING if v == "moving" else draw.STATIONARY) for v in values], dtype=np.uint32)
             else:
                 colours = np.array([_u32(draw.PALETTE[i % len(draw.PALETTE)]) for i in range(len(values))], dtype=np.uint32)
-            if HAS_STATE_TIMELINE:
-                sink._static(path, rr.StateConfiguration(values=values, labels=values, colors=colours))
-            else:
-                legend = ", ".join(f"{i} = {v}" for i, v in enumerate(values))
-                sink._static(f"log/robots/{rid}/legend/{name}", rr.TextLog(f"{name}: {legend}", level="INFO"))
+            sink._static(path, rr.StateConfiguration(values=values, labels=values, colors=colours))
