@@ -1,6 +1,7 @@
 """offnao eval: JSON shapes, counts that add up, identical results on every executor, reports."""
 
 import json
+import math
 import re
 
 import pytest
@@ -88,9 +89,21 @@ def test_squat_variants(capsys):
         c = d["variants"][v]
         assert c["tests"] == 33
         assert c["held"] + c["shot_forward"] + c["neither"] == 33
-    assert d["coverage"]["squat"]["width_mm"] == 340.0
-    assert d["coverage"]["sit"]["width_mm"] == 200.0
     assert d["coverage"]["goal_width_mm"] == 1400.0
+
+
+@pytest.mark.parametrize("stance, body_mm", [("squat", 340.0), ("sit", 200.0), ("stand", 200.0)])
+def test_stance_coverage_is_measured_by_rolling_balls(stance, body_mm):
+    """A ball is stopped while any part of it meets the body: ball centres are blocked over
+    the report's body width (§5.2: squat 340 mm, sit/stand 200 mm) plus one ball diameter,
+    sampled every 5 mm. Computed from the report's widths, not from the simulator's."""
+    from offnao.eval.motion import COVERAGE_STEP_MM, coverage
+    from replay.core.field import SPL2011
+    c = coverage()[stance]
+    reach = body_mm / 2 + SPL2011.ball_radius_mm
+    expected = 2 * COVERAGE_STEP_MM * math.floor(reach / COVERAGE_STEP_MM)
+    assert c["one_band"] and c["width_mm"] == expected
+    assert c["goal_pct"] == round(100 * expected / 1400.0, 1)
 
 
 def test_teamball(capsys):

@@ -9,28 +9,49 @@ from offnao.eval.runner import EvalOptions, trial_seed, unit_log
 from offnao.pipeline.simulate import simulate
 from replay.core.field import SPL2011
 from replay.core.geometry import wrap
-from sim2d import bodies
+from sim2d.config import SimConfig
+from sim2d.world import World
 
 REPORT_SQUAT = {"foot_forward": {"tests": 33, "held": 0, "shot_forward": 5}}
 REPORT_COVERAGE = {"squat": (340.0, 24.2), "sit": (200.0, 14.2)}
 WITHIN_DEG = 10.0
 
 
-def stance_width_mm(g: bodies.Geom) -> float:
-    """Lateral extent of a footprint (base box and both feet), the width it blocks."""
-    box = max(abs(g.box[2]), abs(g.box[3]))
-    feet = max(abs(g.lfoot[1]), abs(g.rfoot[1])) + bodies.FOOT_HALF_Y
-    return 2.0 * max(box, feet)
+COVERAGE_STEP_MM = 5.0        # lateral spacing of the rolled balls
+COVERAGE_SPEED_MM_S = 1500.0  # a shot at the goalie's line
 
 
-def coverage() -> dict[str, dict[str, float]]:
+def _blocks(stance: str, offset_mm: float) -> bool:
+    """Roll a ball straight at a goalie settled in ``stance`` (at the origin, facing +x),
+    ``offset_mm`` to its left; True if the goalie stops or deflects it (it does not pass
+    the goalie's line on its own path)."""
+    world = World(SimConfig())
+    world.add_robot(1, 0.0, 0.0, 0.0, stance)
+    world.place_ball(1000.0, offset_mm, -COVERAGE_SPEED_MM_S, 0.0)
+    for _ in range(90):                                  # 3 s: it arrives in ~0.7 s
+        world.step(1.0 / 30.0)
+        x, y = world.ball_xy
+        if x < -400.0:                                   # passed the goalie
+            return abs(y - offset_mm) > 1.0              # ... unless it was deflected
+    return True                                          # stopped (or sent back) by the body
+
+
+def coverage() -> dict[str, Any]:
+    """Measured, not read off the body constants: the width of the goalie's line in which a
+    rolled ball is stopped or deflected, per stance, and that width's share of the goal.
+    Balls are rolled every ``COVERAGE_STEP_MM`` across +-400 mm; the blocked offsets form one
+    band (checked), whose width is counted between the first and last blocked ball centre."""
     goal = 2.0 * SPL2011.goal_post_y_mm
-    out = {}
-    for name, g in (("squat", bodies.SQUAT), ("sit", bodies.SIT), ("stand", bodies.STAND)):
-        w = stance_width_mm(g)
-        out[name] = {"width_mm": w, "goal_pct": round(100.0 * w / goal, 1)}
-    out["dive"] = {"reach_mm": 630.0}
-    out["goal_width_mm"] = goal  # type: ignore[assignment]
+    offsets = [COVERAGE_STEP_MM * k for k in range(-80, 81)]
+    out: dict[str, Any] = {"method": f"balls rolled at {COVERAGE_SPEED_MM_S:g} mm/s every {COVERAGE_STEP_MM:g} mm "
+                                     "across the goalie's line; width between the outermost blocked ball centres"}
+    for stance in ("squat", "sit", "stand"):
+        hit = [o for o in offsets if _blocks(stance, o)]
+        band = bool(hit) and len(hit) == round((hit[-1] - hit[0]) / COVERAGE_STEP_MM) + 1
+        w = (hit[-1] - hit[0]) if hit else 0.0
+        out[stance] = {"width_mm": w, "goal_pct": round(100.0 * w / goal, 1), "one_band": band,
+                       "blocked_from_mm": hit[0] if hit else None, "blocked_to_mm": hit[-1] if hit else None}
+    out["goal_width_mm"] = goal
     return out
 
 
@@ -69,8 +90,8 @@ def squat_table(d: dict) -> str:
     cov = d["coverage"]
     lines.append(f"coverage of the {cov['goal_width_mm']:.0f} mm goal: squat {cov['squat']['width_mm']:.0f} mm "
                  f"({cov['squat']['goal_pct']} %), sit {cov['sit']['width_mm']:.0f} mm ({cov['sit']['goal_pct']} %), "
-                 f"stand {cov['stand']['width_mm']:.0f} mm ({cov['stand']['goal_pct']} %); "
-                 "report: squat 340 mm (24.2 %), sit/stand 200 mm (14.2 %)")
+                 f"stand {cov['stand']['width_mm']:.0f} mm ({cov['stand']['goal_pct']} %) of ball centres stopped; "
+                 "report: squat 340 mm (24.2 %), sit/stand 200 mm (14.2 %) of body")
     return "\n".join(lines)
 
 
