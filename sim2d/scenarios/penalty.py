@@ -68,6 +68,9 @@ def stage(sim: Simulation, *, shots: int = 10, progress=None) -> list[dict]:
                 block = block or first_block(sim)
                 if sim.world.ball_in_goal(-1.0):
                     scored = True
+                    # log the ball inside the goal: truth is logged before each physics
+                    # step, so without this frame a fast ball's crossing never is
+                    sim.run(1, progress=progress)
                     break
                 if sim.t - kicked_at > TIMEOUT_S:
                     break
