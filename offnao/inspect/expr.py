@@ -75,6 +75,8 @@ class Expr:
             return (not v) if isinstance(n.op, ast.Not) else (-v if isinstance(n.op, ast.USub) else +v)
         if isinstance(n, ast.BinOp):
             left, right = self._eval(n.left, ns), self._eval(n.right, ns)
+            if left is None or right is None:   # a missing value (no prev at the first tick):
+                return None                     # missing; any comparison with it is false
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (left, right)):
                 if not (isinstance(n.op, ast.Add) and isinstance(left, str) and isinstance(right, str)):
                     raise ExprError(f"arithmetic needs numbers, not {type(left).__name__} and "
