@@ -4,15 +4,16 @@
 (docs/behaviour.md has the full table):
 
 1. penalty shoot-out phase -> `penalty` (§4.3, behaviour/penalty.py)
-2. game not playing: ready -> `reposition`; initial/set/finished -> stand still
-3. stance fallen/getup/dive: not ready, keep (`none`), reposition once up (§4.1.6)
-4. a commanded block is held (dive until the motion takes it, squat for `squat_hold_s`)
-5. intercept (§4.1.4): own ball moving within 2 m, 7 frames -> dive/squat (`defend`)
-6. attack (§4.1.5): stationary ball within 800 mm or in x < -2000, |y| < 1500 -> striker
-7. reposition (§4.1.6): out of the box or after a dive/getup -> walk to the goal centre
-8. localise (§4.1.3): a running scan, or one of the four trigger rules
-9. ball known: far half -> `track_ball` (tall); our half -> `patrol` / `defend` (sit)
-10. otherwise `find_ball` (§4.1.1)
+2. game not playing: ready -> `reposition`; initial/set/finished/standby -> stand still
+3. penalised (the GameController's penalty for this robot) -> stand; reposition when back (§4.1.6)
+4. stance fallen/getup/dive: not ready, keep (`none`), reposition once up (§4.1.6)
+5. a commanded block is held (dive until the motion takes it, squat for `squat_hold_s`)
+6. intercept (§4.1.4): own ball moving within 2 m, 7 frames -> dive/squat (`defend`)
+7. attack (§4.1.5): stationary ball within 800 mm or in x < -2000, |y| < 1500 -> striker
+8. reposition (§4.1.6): out of the box or after a dive/getup -> walk to the goal centre
+9. localise (§4.1.3): a running scan, or one of the four trigger rules
+10. ball known: far half -> `track_ball` (tall); our half -> `patrol` / `defend` (sit)
+11. otherwise `find_ball` (§4.1.1)
 """
 
 from __future__ import annotations
@@ -100,6 +101,14 @@ class _Step:
             st = "track_ball" if v.source else "find_ball"
             return self.out(st, "stand", f"game state {g.state}: stand still"
                             + (f", track the {v.source} ball" if v.source else ", head scan"))
+        pen = self.tick.penalty
+        if pen is not None and pen.penalised:
+            self._reset_block()
+            upd.update(reposition=True, reposition_why="after a penalty", attacking=False, striker=None,
+                       localise_start_ns=None, localise_rule=0)
+            left = f", {pen.secs_remaining:.0f} s left" if pen.secs_remaining is not None else ""
+            return self.out("penalised", "stand", f"penalised ({pen.reason}{left}): stand still; "
+                            "reposition to the goal centre when back (§4.1.6)")
         if v.stance in NOT_READY:
             upd.update(reposition=True, reposition_why=f"after {v.stance}", attacking=False, striker=None,
                        localise_start_ns=None, localise_rule=0)

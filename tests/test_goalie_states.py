@@ -267,3 +267,20 @@ def test_expired_dive_needs_seven_new_frames():
     hold = round(SEED.dive_hold_s * k.FPS)
     after = acts[first + hold + 1:]
     assert after[:6] == [a for a in after[:6] if not a.startswith("dive")], acts
+
+
+def test_a_penalised_goalie_stands_then_repositions_when_back():
+    """§4.1.6: 'If the goalie ever left its goal box, say after ... getting penalised, it
+    would need to find its way back to the centre of the goals.' The log says when."""
+    import msgspec
+
+    from replay.core.records import PenaltyState
+    away = k.pose(-1500.0, 2000.0, 1.0)                   # placed at the side line by the referee
+    pen = msgspec.structs.replace(k.tick(0, at=away), penalty=PenaltyState(penalised=True, reason="pushing",
+                                                                          secs_remaining=30.0))
+    m, d = goalie_step(None, pen, k.ball(900.0, 0.0, at=away), k.team(), SEED)
+    assert (d.state, d.action) == ("penalised", "stand") and "pushing, 30 s left" in d.reason
+    back = msgspec.structs.replace(k.tick(1, at=away), penalty=PenaltyState(penalised=False))
+    _, d = goalie_step(m, back, k.lost_ball(), k.team(), SEED)
+    assert (d.state, d.action) == ("reposition", "walk") and "after a penalty" in d.reason
+    assert (d.target_x_mm, d.target_y_mm) == (SEED.centre_target_x_mm, 0.0)

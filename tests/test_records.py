@@ -45,6 +45,8 @@ SAMPLES: dict[type, list[r.Record]] = {
         r.VisionBall(frame=0, seen=False),
         r.VisionBall(frame=17, seen=True, distance_mm=1234.5, heading_rad=-0.25, camera="top"),
         r.VisionBall(frame=2 ** 40, seen=True, distance_mm=1e-300, heading_rad=-0.0, camera="bottom"),
+        r.VisionBall(frame=3, seen=True, distance_mm=800.0, heading_rad=0.1, camera="top", pixel_x=640.5,
+                     pixel_y=700.25, pixel_radius=31.0),
     ],
     r.Odometry: [r.Odometry(forward_mm=1e300, left_mm=-0.0, turn_rad=-3.141592653589793)],
     r.HeadAngles: [r.HeadAngles(yaw_rad=0.5, pitch_rad=-0.1)],
@@ -55,7 +57,14 @@ SAMPLES: dict[type, list[r.Record]] = {
     r.RobotInfo: [r.RobotInfo(player=1, team=18, role="goalie"),
                   r.RobotInfo(player=4, team=18, role="defender")],
     r.GameState: [r.GameState(state="playing"),
-                  r.GameState(state="set", phase="penalty_shootout")],
+                  r.GameState(state="set", phase="penalty_shootout"),
+                  r.GameState(state="standby", phase="overtime", secondary_time_s=-3.0)],
+    r.PenaltyState: [r.PenaltyState(penalised=False),
+                     r.PenaltyState(penalised=True, reason="player_pushing", secs_remaining=45.0)],
+    r.CameraImage: [r.CameraImage(camera="bottom", width=2, height=1, encoding="jpeg", data=b"\xff\xd8\x00\xff")],
+    r.TheirBall: [r.TheirBall(x_mm=-4000.0, y_mm=12.5, vx_mm_s=-300.0, vy_mm_s=0.0, confidence=180.0, hypotheses=3)],
+    r.TheirMotion: [r.TheirMotion(action_type="goalie_dive_left", action="dive_left"),
+                    r.TheirMotion(action_type="ukemi_front")],
     r.TruthBall: [r.TruthBall(x_mm=0.1, y_mm=0.2, vx_mm_s=-1e-300, vy_mm_s=5e-324)],
     r.TruthRobot: [r.TruthRobot(x_mm=-2900.0, y_mm=0.0, theta_rad=0.0),
                    r.TruthRobot(x_mm=1.0, y_mm=2.0, theta_rad=3.0, stance="dive_right")],
@@ -122,6 +131,8 @@ def _strategy(t: msgspec.inspect.Type) -> st.SearchStrategy:
                          st.sampled_from([0, -1, 2 ** 63 - 1, -2 ** 63, 2 ** 64 - 1]))
     if isinstance(t, mi.StrType):
         return st.text(max_size=20)
+    if isinstance(t, mi.BytesType):
+        return st.binary(max_size=64)
     if isinstance(t, mi.NoneType):
         return st.none()
     if isinstance(t, mi.LiteralType):
@@ -342,7 +353,7 @@ def _required_fields(rtype) -> list[str]:
 # a validator for the subset of draft 2020-12 these schemas use; it refuses any other
 # keyword so a schema that starts using one is noticed
 _KNOWN = {"$schema", "$defs", "$ref", "title", "description", "default", "type", "properties",
-          "required", "items", "enum", "anyOf"}
+          "required", "items", "enum", "anyOf", "contentEncoding"}  # contentEncoding: bytes as base64
 _TYPES = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}
 
 

@@ -40,6 +40,9 @@ class TickResult:
     logged_decision: Optional[r.GoalieDecision] = None
     truth_ball: Optional[r.TruthBall] = None
     truth_robots: dict[int, r.TruthRobot] = field(default_factory=dict)
+    images: tuple[r.CameraImage, ...] = ()            # camera images since the previous tick
+    their_ball: Optional[r.TheirBall] = None          # the robot's own software's ball, held
+    their_motion: Optional[r.TheirMotion] = None      # ... and its motion command, held
 
     @property
     def robot(self) -> int:

@@ -16,15 +16,15 @@ from typing import Literal, Optional
 
 import msgspec
 
-FORMAT_VERSION = "2"   # v2: the intercept point named by frame (docs/log-format.md, "Versions")
+FORMAT_VERSION = "2"   # v2: the intercept point named by frame, penalties, images, logs of other teams' filters
 
 Camera = Literal["top", "bottom"]
 Stance = Literal[
     "stand", "walk", "sit", "tall", "squat", "dive_left", "dive_right", "fallen", "getup", "kick"
 ]
 Role = Literal["goalie", "striker", "supporter", "defender"]
-Game = Literal["initial", "ready", "set", "playing", "finished"]
-Phase = Literal["normal", "penalty_shootout"]
+Game = Literal["initial", "ready", "set", "playing", "finished", "standby"]
+Phase = Literal["normal", "penalty_shootout", "overtime", "timeout"]
 Mode = Literal["moving", "stationary"]
 Action = Literal[
     "stand", "walk", "sit", "tall", "squat", "dive_left", "dive_right",
@@ -50,6 +50,10 @@ class VisionBall(Record, frozen=True):
     distance_mm: Optional[float] = None
     heading_rad: Optional[float] = None
     camera: Optional[Camera] = None
+    # where the detection is in its camera's image (px, x right, y down), when the log says
+    pixel_x: Optional[float] = None
+    pixel_y: Optional[float] = None
+    pixel_radius: Optional[float] = None
 
 
 class Odometry(Record, frozen=True):
@@ -97,6 +101,50 @@ class RobotInfo(Record, frozen=True):
 class GameState(Record, frozen=True):
     state: Game
     phase: Phase = "normal"
+    secondary_time_s: Optional[float] = None   # the GameController's secondary clock, if logged
+
+
+class PenaltyState(Record, frozen=True):
+    """The robot's own penalty, as the GameController reports it (an input: a penalised
+    goalie stands still and repositions once it returns, §4.1.6)."""
+
+    penalised: bool
+    reason: str = "none"
+    secs_remaining: Optional[float] = None
+
+
+class CameraImage(Record, frozen=True):
+    """One camera image, compressed (``encoding`` "jpeg"); the log time is its capture time."""
+
+    camera: Camera
+    width: int
+    height: int
+    encoding: str
+    data: bytes
+
+
+# ---------------------------------------------------------------- another team's outputs
+# Logged by the robot's own software (e.g. rUNSWift's filter and motion), kept to compare
+# with offnao's recomputed outputs: never an input of the pipeline.
+
+
+class TheirBall(Record, frozen=True):
+    """The robot's own ball filter's best hypothesis, field frame."""
+
+    x_mm: float
+    y_mm: float
+    vx_mm_s: float
+    vy_mm_s: float
+    confidence: float
+    hypotheses: int = 1
+
+
+class TheirMotion(Record, frozen=True):
+    """The robot's own behaviour's motion command (``action_type``, e.g. goalie_dive_left),
+    and the offnao action it corresponds to (None when there is none)."""
+
+    action_type: str
+    action: Optional[Action] = None
 
 
 # ---------------------------------------------------------------- ground truth
@@ -196,10 +244,12 @@ class GoalieDecision(Record, frozen=True):
 
 INPUT_TYPES: tuple[type[Record], ...] = (
     VisionBall, Odometry, HeadAngles, RobotPose, MotionState, TeamPacket, RobotInfo, GameState,
+    PenaltyState, CameraImage,
 )
 TRUTH_TYPES: tuple[type[Record], ...] = (TruthBall, TruthRobot)
+THEIR_TYPES: tuple[type[Record], ...] = (TheirBall, TheirMotion)
 OUTPUT_TYPES: tuple[type[Record], ...] = (BallEstimate, TeamBall, GoalieDecision)
-ALL_TYPES: tuple[type[Record], ...] = INPUT_TYPES + TRUTH_TYPES + OUTPUT_TYPES
+ALL_TYPES: tuple[type[Record], ...] = INPUT_TYPES + TRUTH_TYPES + THEIR_TYPES + OUTPUT_TYPES
 
 SCHEMA_PREFIX = "offnao."
 BY_SCHEMA_NAME: dict[str, type[Record]] = {SCHEMA_PREFIX + t.__name__: t for t in ALL_TYPES}

@@ -25,6 +25,7 @@ class Tick(msgspec.Struct, frozen=True, kw_only=True):
     motion: Optional[r.MotionState] = None
     info: Optional[r.RobotInfo] = None
     game: Optional[r.GameState] = None
+    penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()  # packets received since the previous tick
 
     @property

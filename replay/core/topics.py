@@ -17,18 +17,28 @@ ROBOT_TOPICS: dict[str, type[r.Record]] = {
     "motion": r.MotionState,
     "team/rx": r.TeamPacket,
     "info": r.RobotInfo,
+    "penalty": r.PenaltyState,
+    "camera/top": r.CameraImage,
+    "camera/bottom": r.CameraImage,
+    "their/ball": r.TheirBall,
+    "their/motion": r.TheirMotion,
     "ball": r.BallEstimate,
     "team_ball": r.TeamBall,
     "behaviour": r.GoalieDecision,
 }
-INPUT_SUFFIXES = ("vision/ball", "odometry", "head", "pose", "motion", "team/rx", "info")
+INPUT_SUFFIXES = ("vision/ball", "odometry", "head", "pose", "motion", "team/rx", "info", "penalty")
+IMAGE_SUFFIXES = ("camera/top", "camera/bottom")
+THEIR_SUFFIXES = ("their/ball", "their/motion")   # the robot's own software's outputs, kept to compare
 OUTPUT_SUFFIXES = ("ball", "team_ball", "behaviour")
 GAME = "/game"
 TRUTH_BALL = "/truth/ball"
 LOGGED_PREFIX = "/logged"
 
-_ROBOT_RE = re.compile(r"^/robot/(\d+)/(.+)$")
-_TRUTH_ROBOT_RE = re.compile(r"^/truth/robot/(\d+)$")
+# ASCII digits only, no leading zeros, nothing after the name (not even a newline): a topic
+# names one robot in one way, or it is not an offnao topic
+_NUMBER = r"(0|[1-9][0-9]{0,8})"
+_ROBOT_RE = re.compile(rf"/robot/{_NUMBER}/([a-z_/]+)\Z")
+_TRUTH_ROBOT_RE = re.compile(rf"/truth/robot/{_NUMBER}\Z")
 
 
 class TopicInfo(NamedTuple):
@@ -36,7 +46,7 @@ class TopicInfo(NamedTuple):
 
     record_type: type[r.Record]
     robot: Optional[int]
-    kind: str  # "input", "output", "truth", "game"
+    kind: str  # "input", "image", "their", "output", "truth", "game" ("logged" under /logged)
     suffix: str
 
 
@@ -61,7 +71,8 @@ def parse(topic: str) -> Optional[TopicInfo]:
     m = _ROBOT_RE.match(topic)
     if m and m.group(2) in ROBOT_TOPICS:
         suffix = m.group(2)
-        kind = "output" if suffix in OUTPUT_SUFFIXES else "input"
+        kind = ("output" if suffix in OUTPUT_SUFFIXES else "image" if suffix in IMAGE_SUFFIXES
+                else "their" if suffix in THEIR_SUFFIXES else "input")
         return TopicInfo(ROBOT_TOPICS[suffix], int(m.group(1)), kind, suffix)
     if topic.startswith(LOGGED_PREFIX + "/"):
         inner = parse(topic[len(LOGGED_PREFIX):])

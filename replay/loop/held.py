@@ -16,9 +16,11 @@ from replay.core import records as r
 from replay.core.tick import Tick
 
 MAX_HELD_PACKETS = 64  # received packets held for one robot between its ticks (newest kept)
+MAX_HELD_IMAGES = 8    # camera images held for one robot between its ticks (newest kept)
 
 _HELD = {
     "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
+    "penalty": "penalty", "their/ball": "their_ball", "their/motion": "their_motion",
 }
 
 
@@ -31,7 +33,11 @@ class Held:
     pose: Optional[r.RobotPose] = None
     motion: Optional[r.MotionState] = None
     info: Optional[r.RobotInfo] = None
+    penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()
+    images: tuple[r.CameraImage, ...] = ()            # received since the robot's previous tick
+    their_ball: Optional[r.TheirBall] = None          # the robot's own software's outputs
+    their_motion: Optional[r.TheirMotion] = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,9 @@ class HeldWorld:
                     held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
                     # a robot that never ticks must not accumulate packets without bound
                     fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
+                elif isinstance(record, r.CameraImage):
+                    held_im = fields.get("images", self.robots.get(robot, Held()).images)
+                    fields["images"] = (held_im + (record,))[-MAX_HELD_IMAGES:]
                 elif suffix in _HELD:
                     fields[_HELD[suffix]] = record
         robots = self.robots
@@ -82,13 +91,14 @@ class HeldWorld:
         return HeldWorld(robots=robots, game=game, truth_ball=truth_ball,
                          truth_robots=self.truth_robots if truth_robots is None else truth_robots)
 
-    def tick(self, robot: int, vision: r.VisionBall, time_ns: int) -> tuple["HeldWorld", Tick]:
-        """Build robot's tick and clear its received-packet buffer."""
+    def tick(self, robot: int, vision: r.VisionBall, time_ns: int) -> tuple["HeldWorld", Tick, Held]:
+        """Build robot's tick and clear its received-packet and image buffers; also return
+        what was held for it (images, the robot's own software's outputs) for the sinks."""
         held = self.robots.get(robot, Held())
         tick = Tick(robot=robot, frame=vision.frame, time_ns=time_ns, vision=vision,
                     odometry=held.odometry, head=held.head, pose=held.pose, motion=held.motion,
-                    info=held.info, game=self.game, team_rx=held.team_rx)
-        if held.team_rx:
-            held = replace(held, team_rx=())
-            return replace(self, robots={**self.robots, robot: held}), tick
-        return self, tick
+                    info=held.info, game=self.game, penalty=held.penalty, team_rx=held.team_rx)
+        if held.team_rx or held.images:
+            cleared = replace(held, team_rx=(), images=())
+            return replace(self, robots={**self.robots, robot: cleared}), tick, held
+        return self, tick, held

@@ -163,7 +163,7 @@ class Replayer:
         by_robot: dict[int, list[int]] = {}
         for msg in visions:
             robot = msg.robot
-            world, tick = world.tick(robot, msg.record, msg.log_time_ns)
+            world, tick, held = world.tick(robot, msg.record, msg.log_time_ns)
             if self.team == "recomputed" and tick.team_rx:
                 tick = msgspec.structs.replace(tick, team_rx=tuple(self._recomputed(p, history) for p in tick.team_rx))
             state, out = self.step(states.get(robot), tick, self.config)
@@ -171,7 +171,8 @@ class Replayer:
             history.setdefault(robot, deque(maxlen=64)).append((tick.time_ns, out.packet))
             by_robot.setdefault(robot, []).append(len(results))
             results.append(TickResult(tick=tick, outputs=out, truth_ball=world.truth_ball,
-                                      truth_robots=world.truth_robots))
+                                      truth_robots=world.truth_robots, images=held.images,
+                                      their_ball=held.their_ball, their_motion=held.their_motion))
         # the k-th logged output of a kind for a robot belongs to that robot's k-th tick here
         used: dict[tuple[int, str], int] = {}
         for msg in outputs:
