@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from typing import Optional
 
 from offnao.errors import warn
 from offnao.pipeline import load_config, open_replay
 from replay.core.field import FIELDS
+from replay.io.bag.importer import ImportReport, import_bags
+from replay.io.bag.source import bag_kind
 from replay.io.reader import read_metadata
 from replay.loop.replayer import Replayer
 
@@ -57,13 +60,46 @@ def config_args(p: argparse.ArgumentParser) -> None:
                    help="override one parameter, e.g. filters.mode_threshold=0.01 (repeatable)")
 
 
+def bag_args(p: argparse.ArgumentParser) -> None:
+    """For a ROS 2 bag given where a log is expected (it is imported on the fly)."""
+    p.add_argument("--profile", metavar="NAME|FILE.toml",
+                   help="bag import profile (default: the one whose topics fit; see docs/bags.md)")
+    p.add_argument("--player", type=lambda t: whole(t, 0), action="append", metavar="N",
+                   help="the bag's player number (default: its /robot_info); repeat per bag for import")
+
+
+_IMPORTED: list = []   # temporary directories of bags imported on the fly (removed at exit)
+
+
+def log_to_replay(args) -> tuple[str, Optional[ImportReport]]:
+    """The offnao log to replay for ``args.log``: the log itself, or a bag imported into a
+    temporary log (removed when the process ends, and by the caller's cleanup)."""
+    if bag_kind(args.log) is None:
+        return args.log, None
+    import tempfile
+    tmp = tempfile.TemporaryDirectory(prefix="offnao-bag-")
+    _IMPORTED.append(tmp)
+    out = os.path.join(tmp.name, "imported.mcap")
+    rep = import_bags([args.log], out, profile=getattr(args, "profile", None), players=getattr(args, "player", None))
+    for line in rep.warnings:
+        warn(line)
+    return out, rep
+
+
+def cleanup_imported() -> None:
+    while _IMPORTED:
+        _IMPORTED.pop().cleanup()
+
+
 def replayer_from_args(args) -> Replayer:
-    """The replayer an invocation asks for: its log, config (--preset, --config, --set),
-    robots (--robot, for replay) and --team."""
-    cfg = load_config(args.preset, args.config, args.overrides, log_field=log_field(args.log))
+    """The replayer an invocation asks for: its log (or bag), config (--preset, --config,
+    --set), robots (--robot, for replay) and --team."""
+    path, rep = log_to_replay(args)
+    args.imported = rep
+    cfg = load_config(args.preset, args.config, args.overrides, log_field=log_field(path))
     robots = getattr(args, "robot", None)
     robots = set(robots) if isinstance(robots, list) else None  # `step --robot N` replays all
-    return open_replay(args.log, cfg, robots=robots, team=getattr(args, "team", "logged"))
+    return open_replay(path, cfg, robots=robots, team=getattr(args, "team", "logged"))
 
 
 def log_field(path: str) -> Optional[str]:

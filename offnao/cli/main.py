@@ -12,12 +12,13 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
-from offnao.cli import demo, info, replay, sim, step
+from offnao.cli import bag_import, demo, info, replay, sim, step
 from offnao.cli import eval as eval_cmd
+from offnao.cli.args import cleanup_imported
 from offnao.errors import UserError, error_line
 from replay.core.errors import ConfigError, LogError
 
-COMMANDS = (info, sim, replay, step, eval_cmd, demo)
+COMMANDS = (info, bag_import, sim, replay, step, eval_cmd, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +50,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    finally:
+        cleanup_imported()
 
 
 if __name__ == "__main__":

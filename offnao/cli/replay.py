@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-from offnao.cli.args import config_args, port, positive_int, replayer_from_args
+from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_from_args
 from offnao.errors import UserError, printable, warn
 from offnao.inspect.replay_pass import replay_pass
 from replay.io.annotate import AnnotatedWriter
@@ -42,8 +42,9 @@ def _check_outputs(args) -> None:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("replay", help="re-run filters and behaviour over a log; check, diff, render, export")
-    p.add_argument("log")
+    p.add_argument("log", help="an offnao log, or a ROS 2 bag (imported on the fly)")
     config_args(p)
+    bag_args(p)
     p.add_argument("--check", action="store_true", help="exit 1 unless every recomputed output equals the logged one")
     p.add_argument("--diff", action="store_true", help="list frames whose decision differs from the logged one")
     p.add_argument("--team", choices=("logged", "recomputed"), default="logged",
@@ -65,7 +66,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     _check_outputs(args)
     rp = replayer_from_args(args)
-    annotated = AnnotatedWriter(args.mcap, source=args.log, replayed=rp.robots) if args.mcap else None
+    annotated = (AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
+                 if args.mcap else None)
     try:
         status, out, lines = _replay(args, rp, annotated)
     except BaseException:
@@ -107,6 +109,9 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
         out["diff"] = {"differing_frames": len(diffs), "decisions": rep.compared["behaviour"],
                        "frames": [d.__dict__ for d in diffs]}
     lines: list[str] = []
+    if args.imported is not None:
+        lines += [f"imported {args.log} with profile {args.imported.profile} (field {args.imported.field})"]
+        lines += args.imported.lines()
     if args.diff:
         lines += [d.line() for d in diffs]
         starts = run_starts(diffs)

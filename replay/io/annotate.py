@@ -7,17 +7,23 @@ from typing import Iterable, Optional
 
 from replay.core import topics as tp
 from replay.core.outputs import OUTPUT_PAIRS, TickResult, first_difference
-from replay.io.reader import LogMessage, PathLike
+from replay.io.reader import LogMessage, PathLike, read_metadata
 from replay.io.writer import LogWriter
 
 
 class AnnotatedWriter:
     """Use as ``Replayer.run(tap=w.group)`` and call ``w.results(...)`` for each tick."""
 
-    def __init__(self, path: PathLike, replayed: Optional[set[int]] = None, **metadata: str) -> None:
+    def __init__(self, path: PathLike, replayed: Optional[set[int]] = None, *, source_log: Optional[PathLike] = None,
+                 **metadata: str) -> None:
         """``replayed``: the robots being re-run (None: all); other robots' logged outputs
-        are copied as they were, since nothing replaces them."""
-        self.writer = LogWriter(path, metadata={"annotated": "true", **metadata})
+        are copied as they were, since nothing replaces them. ``source_log``: the log being
+        replayed, whose ``offnao`` metadata (its field, source, profile) the export keeps."""
+        kept = {}
+        if source_log is not None:
+            kept = dict(read_metadata(source_log).get("offnao", {}))
+            kept.pop("format_version", None)
+        self.writer = LogWriter(path, metadata={**kept, "annotated": "true", **metadata})
         self.replayed = replayed
         self.differing = 0
 
