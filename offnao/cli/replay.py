@@ -12,6 +12,7 @@ from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_
 from offnao.errors import UserError, printable, warn
 from offnao.inspect.replay_pass import replay_pass
 from replay.io.annotate import AnnotatedWriter
+from replay.loop.compare import DIFF_AGAINST
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -47,6 +48,9 @@ def add_parser(sub) -> None:
     bag_args(p)
     p.add_argument("--check", action="store_true", help="exit 1 unless every recomputed output equals the logged one")
     p.add_argument("--diff", action="store_true", help="list frames whose decision differs from the logged one")
+    p.add_argument("--against", choices=DIFF_AGAINST, default="logged",
+                   help="--diff against offnao's logged decisions (default) or the robot's own motion "
+                        "commands ('their': a bag's /motion_status, docs/bags.md)")
     p.add_argument("--team", choices=("logged", "recomputed"), default="logged",
                    help="team ball from the logged packets (default) or from teammates' recomputed estimates")
     p.add_argument("--robot", type=positive_int, action="append", metavar="N",
@@ -85,7 +89,7 @@ def run(args) -> int:
 
 def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
     keep = bool(args.rrd or args.spawn or args.serve or args.video)
-    done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff)
+    done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff, against=args.against)
     rep, summary, results, diffs = done.check, done.summary, done.results, done.diffs
     for line in rp.warnings.lines(args.log):
         warn(line)
@@ -117,7 +121,9 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
         starts = run_starts(diffs)
         first = f"; they start at frames {', '.join(f'{r}:{f}' for r, f in starts[:8])}" if starts else ""
         more = f" and {len(starts) - 8} more" if len(starts) > 8 else ""
-        lines.append(f"diff: {len(diffs)} of {rep.compared['behaviour']} decisions differ from the logged ones, "
+        total = rep.compared["behaviour"] if args.against == "logged" else done.their_compared
+        whose = "the logged ones" if args.against == "logged" else "the robot's own motion commands"
+        lines.append(f"diff: {len(diffs)} of {total} decisions differ from {whose}, "
                      f"in {len(starts)} runs{first}{more} (robot:frame)")
         out["diff"]["runs"] = [{"robot": r, "frame": f} for r, f in starts]
     if args.check:

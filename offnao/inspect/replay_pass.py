@@ -22,12 +22,13 @@ class ReplayPass:
     summary: ReplaySummary
     results: list = field(default_factory=list)
     diffs: list = field(default_factory=list)
-
+    their_compared: int = 0      # decisions with a comparable motion command of the robot's own
 
 def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter] = None,
-                keep: bool = False, diff: bool = False) -> ReplayPass:
+                keep: bool = False, diff: bool = False, against: str = "logged") -> ReplayPass:
     """Replay once, feeding the annotated export (closed at the end) as it goes."""
     summary, results, diffs = ReplaySummary(), [], []
+    theirs = [0]
 
     def feed():
         for res in progress(rp.run(tap=annotated.group if annotated else None), rp.path, label):
@@ -37,7 +38,9 @@ def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter
             if keep:
                 results.append(res)
             if diff:
-                diffs.extend(decision_diffs([res]))
+                diffs.extend(decision_diffs([res], against))
+                th = res.their_motion
+                theirs[0] += res.outputs.decision is not None and th is not None and th.action is not None
             yield res
 
     try:
@@ -46,4 +49,4 @@ def replay_pass(rp: Replayer, *, label: str, annotated: Optional[AnnotatedWriter
         if annotated:
             annotated.abort()
         raise
-    return ReplayPass(rep, summary, results, diffs)
+    return ReplayPass(rep, summary, results, diffs, theirs[0])

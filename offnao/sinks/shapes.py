@@ -242,6 +242,7 @@ VISION = (255, 80, 200)
 MOVING = (255, 140, 0)
 STATIONARY = (60, 170, 255)
 TEAM = (170, 90, 255)
+THEIRS = (140, 255, 140)     # the robot's own software's ball (a bag's), beside offnao's
 INTERCEPT = (255, 40, 40)
 SQUAT = (255, 230, 60)
 DIVE = (255, 110, 60)

@@ -97,11 +97,28 @@ class DecisionDiff:
                 f"now {self.state}/{self.action}: {self.reason}")
 
 
-def decision_diffs(results: Iterable[TickResult]) -> Iterator[DecisionDiff]:
-    """Ticks whose recomputed decision (state or action) differs from the logged one."""
+DIFF_AGAINST = ("logged", "their")
+
+
+def decision_diffs(results: Iterable[TickResult], against: str = "logged") -> Iterator[DecisionDiff]:
+    """Ticks whose recomputed decision differs from the logged one (state or action), or with
+    ``against="their"`` from the robot's own behaviour's motion command (its action_type
+    mapped by the import profile to an offnao action; ticks where it maps to none are not
+    compared)."""
     for res in results:
-        a, b = res.logged_decision, res.outputs.decision
-        if a is None or b is None:
+        b = res.outputs.decision
+        if b is None:
+            continue
+        if against == "their":
+            th = res.their_motion
+            if th is None or th.action is None:
+                continue
+            if th.action != b.action:
+                yield DecisionDiff(res.robot, res.frame, res.time_ns, th.action, "their", th.action_type,
+                                   b.action, b.state, b.reason)
+            continue
+        a = res.logged_decision
+        if a is None:
             continue
         if a.action != b.action or a.state != b.state:
             yield DecisionDiff(res.robot, res.frame, res.time_ns, a.action, a.state, a.reason,

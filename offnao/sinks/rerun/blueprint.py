@@ -38,10 +38,18 @@ def robot_tab(robot: int, role: Optional[str] = None) -> rrb.Container:
     )
 
 
+def camera_tab(robot: int, cameras: Iterable[str]) -> rrb.Container:
+    """The robot's images with the detections drawn over them, one view per camera."""
+    views = [rrb.Spatial2DView(origin=f"/camera/robots/{robot}/{cam}", name=f"{robot}: {cam} camera")
+             for cam in ("top", "bottom") if cam in set(cameras)]
+    return rrb.Horizontal(*views, name=f"Camera {robot}")
+
+
 def default_blueprint(robots: Iterable[int], *, field: FieldGeometry = SPL2011,
-                      roles: Optional[Mapping[int, str]] = None, timeline: str = "time") -> rrb.Blueprint:
+                      roles: Optional[Mapping[int, str]] = None, timeline: str = "time",
+                      cameras: Optional[Mapping[int, Iterable[str]]] = None) -> rrb.Blueprint:
     """The default layout for a recording of `robots` (roles, if given, put the goalie's
-    tab first and its decision under the field)."""
+    tab first and its decision under the field; robots with images get a camera tab)."""
     order = _order(robots, roles)
     roles = roles or {}
     xmin, xmax, ymin, ymax = draw.field_extent(field)
@@ -54,6 +62,8 @@ def default_blueprint(robots: Iterable[int], *, field: FieldGeometry = SPL2011,
     decision = rrb.TextDocumentView(origin=f"/text/robots/{goalies[0]}", name="Decision") if goalies else None
     states = rrb.StateTimelineView(origin="/states", name="States")
     tabs = [robot_tab(r, roles.get(r)) for r in order]
+    cams = cameras or {}
+    tabs += [camera_tab(r, cams[r]) for r in order if cams.get(r)]
     right_top = rrb.Tabs(*tabs, active_tab=0) if tabs else rrb.TimeSeriesView(origin="/plots", name="Plots")
     left = rrb.Vertical(field_view, decision, row_shares=[3, 1]) if decision else field_view
     right = rrb.Vertical(right_top, states, rrb.TextLogView(origin="/log", name="Decisions"),

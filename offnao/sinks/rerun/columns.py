@@ -34,6 +34,7 @@ class RobotColumns:
     pose_cov: list = field(default_factory=list)      # 2x2
     seen: list = field(default_factory=list)
     vision: list = field(default_factory=list)        # (distance, heading)
+    vision_cam: list = field(default_factory=list)    # (distance, heading, camera) for the camera view
     ball_valid: list = field(default_factory=list)
     moving_chosen: list = field(default_factory=list)
     w: list = field(default_factory=list)
@@ -56,6 +57,9 @@ class RobotColumns:
     mode: list = field(default_factory=list)
     truth_self: list = field(default_factory=list)    # this robot's true (x, y), nan if none
     truth_ball: list = field(default_factory=list)    # (x, y, vx, vy), nan if none
+    their: list = field(default_factory=list)         # the robot's own filter's ball, field (x, y), nan if none
+    pixel: list = field(default_factory=list)         # the detection in its image: (x, y, radius), nan if none
+    images: list = field(default_factory=list)        # (frame, time_ns, camera, jpeg bytes) received by each tick
 
     def __len__(self) -> int:
         return len(self.frame)
@@ -74,6 +78,7 @@ class RobotColumns:
         seen = bool(v.seen and v.distance_mm is not None and v.heading_rad is not None)
         self.seen.append(seen)
         self.vision.append((v.distance_mm, v.heading_rad) if seen else (NAN, NAN))
+        self.vision_cam.append((v.distance_mm, v.heading_rad, v.camera))
 
         b = out.ball
         self.ball_valid.append(bool(b.valid))
@@ -109,6 +114,13 @@ class RobotColumns:
         me = res.truth_robots.get(tick.robot) if res.truth_robots else None
         self.truth_self.append((me.x_mm, me.y_mm) if me is not None else (NAN, NAN))
         tb = res.truth_ball
+        px = (v.pixel_x, v.pixel_y, v.pixel_radius) if seen and v.pixel_x is not None and v.pixel_y is not None else None
+        self.pixel.append(tuple(_f(x) for x in px) if px else (NAN, NAN, NAN))
+        th = getattr(res, "their_ball", None)
+        self.their.append((th.x_mm, th.y_mm) if th is not None else (NAN, NAN))
+        for im in getattr(res, "images", ()):
+            if im.encoding == "jpeg":
+                self.images.append((int(tick.frame), int(tick.time_ns), im.camera, im.data))
         self.truth_ball.append((tb.x_mm, tb.y_mm, tb.vx_mm_s, tb.vy_mm_s) if tb is not None
                                else (NAN, NAN, NAN, NAN))
 
@@ -155,6 +167,10 @@ class RobotColumns:
             stance=list(self.stance), mode=list(self.mode),
             truth_self=a(self.truth_self, dtype=np.float64).reshape(-1, 2),
             truth_ball=a(self.truth_ball, dtype=np.float64).reshape(-1, 4),
+            pixel=a(self.pixel, dtype=np.float64).reshape(-1, 3),
+            their=a(self.their, dtype=np.float64).reshape(-1, 2),
+            cameras=[v[2] if s else None for v, s in zip(self.vision_cam, self.seen)],
+            images=list(self.images),
         )
 
 
@@ -193,6 +209,10 @@ class RobotArrays:
     mode: list
     truth_self: np.ndarray
     truth_ball: np.ndarray
+    pixel: np.ndarray                 # (N, 3) the detection's pixel x, y, radius (nan: none)
+    their: np.ndarray                 # (N, 2) the robot's own filter's ball, field frame (nan: none)
+    cameras: list                     # the detection's camera per tick (None: no detection)
+    images: list                      # (frame, time_ns, camera, jpeg) of the images received
 
     def __len__(self) -> int:
         return len(self.frame)

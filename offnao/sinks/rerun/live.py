@@ -184,5 +184,8 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     rec.send_blueprint(bp, make_active=True, make_default=True)
     sink = make_sink(rec, results, field, robots, threshold, config, flush_every)
     summary = sink.finish()
+    if sink.cameras:  # images were found: the layout gains their camera tabs
+        rec.send_blueprint(default_blueprint(robot_list, field=field, roles=roles, cameras=sink.cameras),
+                           make_active=True, make_default=True)
     rec.flush()
     return StreamHandle(url or grpc_url or "", rec, summary, grpc_url=grpc_url, process=proc)

@@ -14,6 +14,7 @@ import numpy as np
 import rerun as rr
 
 from offnao.sinks import shapes as draw
+from offnao.sinks.rerun.camera import send_camera
 from offnao.sinks.rerun.columns import RobotArrays
 
 _u32 = draw.rgba32
@@ -28,6 +29,7 @@ def _pick(mask: np.ndarray, yes, no) -> np.ndarray:
 
 
 def send_robot(sink, a: RobotArrays) -> None:
+    send_camera(sink, a)
     rid = a.robot
     fr, t = a.frame, a.time_ns
     send, static = sink._send, sink._static
@@ -83,6 +85,15 @@ def send_robot(sink, a: RobotArrays) -> None:
     send(f"{base}/team_ball", fr, t, rr.Points2D.columns(positions=a.team[tv, :2]).partition(i32(tv)))
     send(f"{base}/team_ball/var", fr, t, rr.LineStrips2D.columns(strips=draw.circles(
         a.team[tv, :2], draw.N_SIGMA * np.sqrt(np.clip(a.team[tv, 2], 0, None)))).partition(i32(tv)))
+
+    # --- the robot's own filter's ball (a bag's SeBallsAbsolute), beside offnao's
+    tb = np.isfinite(a.their[:, 0])
+    if tb.any():
+        if f"{base}/their_ball" not in sink._styled:
+            sink._styled.add(f"{base}/their_ball")
+            static(f"{base}/their_ball", rr.Points2D.from_fields(colors=_u32(draw.THEIRS), radii=-5.0, labels="theirs",
+                                                                 show_labels=False, draw_order=7))
+        send(f"{base}/their_ball", fr, t, rr.Points2D.columns(positions=a.their[tb]).partition(i32(tb)))
 
     # --- the goalie: its line with squat/dive ranges, intercept point and line
     hd = a.has_decision

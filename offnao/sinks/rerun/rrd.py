@@ -14,9 +14,9 @@ from replay.core.field import SPL2011, FieldGeometry
 from replay.io.atomic import AtomicPath
 
 
-def _blueprint_for(robot_list, roles, summary, field):
+def _blueprint_for(robot_list, roles, summary, field, cameras=None):
     robots = sorted(set(robot_list) | set(summary.robots)) if robot_list is not None else summary.robots
-    return default_blueprint(robots, field=field, roles=roles)
+    return default_blueprint(robots, field=field, roles=roles, cameras=cameras)
 
 
 def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
@@ -54,7 +54,8 @@ def _write(results, path, field, application_id, recording_name, robots, thresho
     for rid, col in sink.cols.items():
         if col.role:
             roles.setdefault(rid, col.role)
-    rec.send_blueprint(_blueprint_for(robot_list, roles, summary, field), make_active=True, make_default=True)
+    rec.send_blueprint(_blueprint_for(robot_list, roles, summary, field, sink.cameras), make_active=True,
+                      make_default=True)
     rec.flush()
     rec.disconnect()
     return summary

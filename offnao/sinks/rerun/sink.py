@@ -67,6 +67,7 @@ class RerunSink:
         self._truth: dict[str, list] = {"frame": [], "t": [], "ball": [], "rob": [], "n": [], "lab": [],
                                         "col": []}
         self._truth_t = -1
+        self.cameras: dict[int, set[str]] = {}   # robot -> cameras with images in the recording
         self._log_static_field()
 
     # ------------------------------------------------------------ plumbing
