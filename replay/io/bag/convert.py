@@ -203,6 +203,8 @@ class RobotBag:
                     m = self.src.decode(tpc, typ, data)
                     if m is not None:
                         frames.append(tk.Frame(t, _stamp(m) or t, cam))
+        if self.src.stats.truncated and self.src.last_read_ns >= 0:   # no frames past the cut
+            self.last_ns = min(self.last_ns, self.src.last_read_ns)
         if frames:
             plan = tk.from_images(sorted(frames, key=lambda f: f.time_ns), dets)
         else:

@@ -104,7 +104,9 @@ def import_bags(paths: Sequence[str | os.PathLike], out: str | os.PathLike, *, p
             raise LogError(f"the bags fit different profiles ({', '.join(sorted(names))}); name one with --profile")
         nums = [rb.player for rb in robots]
         if len(set(nums)) != len(nums):
-            raise LogError(f"two bags are the same player ({nums}); give each its --player")
+            dup = next(n for n in nums if nums.count(n) > 1)
+            which = [os.fspath(p) for p, n in zip(paths, nums) if n == dup]
+            raise LogError(f"two bags are the same player {dup} ({', '.join(which)}); give each its --player")
         prof = profs[0]
         meta = {"source": "rosbag2", "profile": prof.name, "field": prof.field,
                 "bags": json.dumps([os.fspath(p) for p in paths])}

@@ -128,6 +128,9 @@ class BagSource:
         if self.kind is None:
             raise LogError(f"{self.path}: not a ROS 2 bag (a directory with metadata.yaml, a .db3 or a rosbag2 .mcap)")
         self.stats = BagStats()
+        self._tmp = None
+        self.last_read_ns = -1
+        self.pass_messages = 0
         self._target = self._storage_path()
         self.reader = self._open()
         conns = self.reader.connections
@@ -154,25 +157,151 @@ class BagSource:
             return files[0]
         return p
 
-    def _open(self) -> Reader:
+    def _storage_files(self) -> list[Path]:
+        p = Path(self.path)
+        return sorted(p.glob("*.db3")) + sorted(p.glob("*.mcap")) if p.is_dir() else []
+
+    def _open(self) -> Any:
         try:
             rd = Reader(self._target)
             rd.open()
-            return rd
         except Exception as e:  # noqa: BLE001 - rosbags raises ReaderError, apsw and yaml errors
-            if self.kind == "directory" and self._target == Path(self.path):
-                files = sorted(Path(self.path).glob("*.db3")) + sorted(Path(self.path).glob("*.mcap"))
-                if len(files) == 1:
-                    try:
-                        rd = Reader(files[0])
-                        rd.open()
-                        self.stats.fallback = (f"metadata.yaml disagrees with {files[0].name} "
-                                               f"({_describe(e)}): read the storage file on its own")
-                        self._target = files[0]
-                        return rd
-                    except Exception:  # noqa: BLE001 - the storage file is no better
-                        pass
+            files = self._storage_files()
+            if self.kind == "directory" and self._target == Path(self.path) and len(files) == 1:
+                try:
+                    rd = self._open_storage(files[0])
+                    self.stats.fallback = (f"metadata.yaml disagrees with {files[0].name} "
+                                           f"({_describe(e)}): read the storage file on its own")
+                    self._target = files[0]
+                    return rd
+                except LogError:
+                    pass
+            if self._target.is_file():
+                return self._open_storage(self._target, first_error=e)
             raise LogError(f"{self.path}: cannot open the bag ({_describe(e)})") from None
+        if self.kind == "directory" and self._target == Path(self.path):
+            return self._checked_against_storage(rd)
+        self._check_sqlite_size(self._target)
+        return rd
+
+    def _open_storage(self, path: Path, first_error: Optional[BaseException] = None) -> Any:
+        """A storage file on its own; a cut one recovered up to the cut."""
+        try:
+            rd = Reader(path)
+            rd.open()
+            self._check_sqlite_size(path)
+            return rd
+        except Exception as e:  # noqa: BLE001
+            err = first_error or e
+        head = _head(path)
+        if head.startswith(SQLITE_MAGIC):
+            rd = self._recover_sqlite(path)
+        elif head.startswith(MCAP_MAGIC):
+            rd = _StreamedMcap(path)
+            if rd.truncated:
+                self.stats.truncated, self.stats.truncation = True, rd.truncation
+        else:
+            rd = None
+        if rd is None or not rd.connections:
+            raise LogError(f"{self.path}: cannot open the bag ({_describe(err)})") from None
+        return rd
+
+    def _checked_against_storage(self, rd: Reader) -> Any:
+        """metadata.yaml is an index of its storage file: where the two disagree (topics,
+        types or counts), the storage file is what was recorded."""
+        files = self._storage_files()
+        if len(files) != 1:
+            return rd
+        try:
+            alone = Reader(files[0])
+            alone.open()
+        except Exception:  # noqa: BLE001 - the storage file cannot stand alone: trust the directory
+            return rd
+        meta = sorted((c.topic, c.msgtype, c.msgcount) for c in rd.connections)
+        real = sorted((c.topic, c.msgtype, c.msgcount) for c in alone.connections)
+        if meta == real:
+            alone.close()
+            return rd
+        diff = sorted(set(meta) ^ set(real))[:2]
+        self.stats.fallback = (f"metadata.yaml disagrees with {files[0].name} (e.g. "
+                               + "; ".join(f"{t} {ty} x{n}" for t, ty, n in diff)
+                               + "): read the storage file on its own")
+        rd.close()
+        self._target = files[0]
+        self._check_sqlite_size(files[0])
+        return alone
+
+    def _check_sqlite_size(self, path: Path) -> None:
+        """A .db3 shorter than its header's page count lost its end (rosbags may not notice)."""
+        head = _head(path, 100)
+        if not head.startswith(SQLITE_MAGIC) or len(head) < 100:
+            return
+        page = int.from_bytes(head[16:18], "big")
+        page = 65536 if page == 1 else page
+        pages = int.from_bytes(head[28:32], "big")
+        valid = head[92:96] == head[24:28]             # the header's page count is current
+        size = os.path.getsize(path)
+        if valid and page and pages * page > size:
+            self.stats.truncated = True
+            self.stats.truncation = f"the file is {size} bytes, its header says {pages * page}"
+
+    def _recover_sqlite(self, path: Path) -> Optional[Reader]:
+        """A cut .db3: its whole pages with the header's page count set to them, and from
+        those every row sqlite can still read (in id order, up to the first damaged page),
+        copied into a fresh database with the same tables: the recovered bag."""
+        import sqlite3
+        import tempfile
+        head = _head(path, 100)
+        if len(head) < 100:
+            return None
+        page = int.from_bytes(head[16:18], "big")
+        page = 65536 if page == 1 else page
+        pages = os.path.getsize(path) // page if page else 0
+        if pages < 2:
+            return None
+        self._tmp = tempfile.TemporaryDirectory(prefix="offnao-bag-recover-")
+        cut = Path(self._tmp.name) / "whole-pages.tmp"
+        with open(path, "rb") as f, open(cut, "wb") as g:
+            g.write(f.read(pages * page))
+        with open(cut, "r+b") as g:
+            g.seek(24)
+            counter = g.read(4)
+            g.seek(28)
+            g.write(pages.to_bytes(4, "big"))
+            g.seek(92)
+            g.write(counter)                           # mark the page count current
+        fresh = Path(self._tmp.name) / "recovered.db3"
+        kept = 0
+        try:
+            src = sqlite3.connect(f"file:{cut}?mode=ro", uri=True)
+            dst = sqlite3.connect(fresh)
+            for (sql,) in src.execute("SELECT sql FROM sqlite_master WHERE type = 'table'"):
+                dst.execute(sql)
+            for table in ("schema", "metadata", "topics"):
+                try:
+                    rows = src.execute(f"SELECT * FROM {table}").fetchall()
+                except sqlite3.Error:
+                    continue
+                if rows:
+                    marks = ",".join("?" * len(rows[0]))
+                    dst.executemany(f"INSERT INTO {table} VALUES ({marks})", rows)
+            cur = src.execute("SELECT id, topic_id, timestamp, data FROM messages ORDER BY id")
+            try:
+                for row in cur:
+                    dst.execute("INSERT INTO messages VALUES (?, ?, ?, ?)", row)
+                    kept += 1
+            except sqlite3.Error:
+                pass                                   # the first damaged page: what came before is kept
+            dst.commit()
+            src.close()
+            dst.close()
+            rd = Reader(fresh)
+            rd.open()
+        except Exception:  # noqa: BLE001 - nothing readable survived
+            return None
+        self.stats.truncated = True
+        self.stats.truncation = f"the .db3 was cut: {kept} messages readable before the damage"
+        return rd
 
     def _distro(self) -> Optional[str]:
         try:
@@ -181,7 +310,7 @@ class BagSource:
                 return d
         except Exception:  # noqa: BLE001
             pass
-        if self.kind == "sqlite3" or str(self._target).endswith(".db3"):
+        if str(self._target).endswith(".db3"):
             import sqlite3
             try:
                 with sqlite3.connect(f"file:{self._target}?mode=ro", uri=True) as c:
@@ -198,13 +327,18 @@ class BagSource:
         conns = [c for c in self.connections if want is None or c.topic in want]
         if not conns:
             return
+        n = 0
         try:
             for c, t, data in self.reader.messages(conns):
-                self.stats.messages += 1
+                n += 1
+                self.last_read_ns = max(self.last_read_ns, int(t))
                 yield c.topic, c.msgtype, int(t), data
         except Exception as e:  # noqa: BLE001 - a cut or corrupt storage file: keep what was read
             self.stats.truncated = True
-            self.stats.truncation = _describe(e)
+            self.stats.truncation = self.stats.truncation or _describe(e)
+        finally:                                          # per pass: the most any pass has read
+            self.stats.messages = max(self.stats.messages, n)
+            self.pass_messages = n
 
     def decode(self, topic: str, msgtype: str, data: bytes) -> Optional[Any]:
         """The message, or None (counted) when it does not decode."""
@@ -237,12 +371,50 @@ class BagSource:
             self.reader.close()
         except Exception:  # noqa: BLE001
             pass
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
 
     def __enter__(self) -> "BagSource":
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class _StreamedMcap:
+    """A rosbag2 MCAP that rosbags cannot open (a cut file: no footer), read with offnao's
+    streaming MCAP reader up to the cut. The same interface as rosbags' Reader."""
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.interfaces import Connection, MessageDefinition, MessageDefinitionFormat
+
+        from replay.io.reader import LogReader
+        self.path = path
+        seen: dict[str, list] = {}
+        rd = LogReader(path)
+        for m in rd:
+            if m.status == "unknown" and m.schema_name:
+                s = seen.setdefault(m.topic, [m.schema_name, 0, m.log_time_ns, m.log_time_ns,
+                                              m.schema_data.decode("utf-8", "replace")])
+                s[1] += 1
+                s[3] = m.log_time_ns
+        self.truncated, self.truncation = rd.stats.truncated, rd.stats.truncation
+        self.connections = [Connection(i + 1, t, s[0], MessageDefinition(MessageDefinitionFormat.MSG, s[4]), "", s[1],
+                                       None, self) for i, (t, s) in enumerate(sorted(seen.items()))]
+        self.start_time = min((s[2] for s in seen.values()), default=0)
+        self.end_time = max((s[3] for s in seen.values()), default=-1) + 1
+        self.ros_distro = None
+
+    def messages(self, connections, start=None, stop=None):
+        from replay.io.reader import LogReader
+        by_topic = {c.topic: c for c in connections}
+        for m in LogReader(self.path, topics=list(by_topic)):
+            if m.status == "unknown" and m.topic in by_topic:
+                yield by_topic[m.topic], m.log_time_ns, m.data
+
+    def close(self) -> None:
+        pass
 
 
 def duration_s(stats: list[TopicStat]) -> float:
