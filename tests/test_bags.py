@@ -265,10 +265,10 @@ def test_real_bag_import_synthesises_every_tick(real, real_import):
     assert len(about_vballs) == 1 and about_vballs[0].startswith("offnao: warning: "), p.stderr
     ticks = vision(log)
     span = real["last"] - real["first"]
-    n = span // PERIOD + 1
+    n = int(span * 30 // SEC) + 1
     assert n == 8828
     assert len(ticks) == n
-    assert [t for t, _ in ticks] == [real["first"] + k * PERIOD for k in range(n)]
+    assert [t for t, _ in ticks] == [real["first"] - (-k * SEC // 30) for k in range(n)]   # ceil(k / 30 s)
     assert ticks[-1][0] <= real["last"] < ticks[-1][0] + PERIOD
     assert [m["frame"] for _, m in ticks] == list(range(n))
     assert not any(m["seen"] for _, m in ticks)
@@ -372,11 +372,25 @@ def test_ticks_phase_locked_to_detections(tmp_path, storage):
     rep, log = import_one(tmp_path, msgs, storage)
     ticks = vision(log)
     between = [t for t, m in ticks if t1 < t < t2]
-    assert between == [t1 + k * 33_333_333 for k in range(1, 10)]               # 9, at 33.3 ms
-    assert [t for t, _ in ticks] == [t1 - 33_333_333, t1, *between, t2, t2 + 33_333_333]
+    assert between == [t1 + -(-k * 1_000_000_000 // 30) for k in range(1, 10)]   # 9, at ceil(k / 30 s)
+    assert [t for t, _ in ticks] == [t1 - 33_333_333, t1, *between, t2, t2 + 33_333_334]
     assert [m["seen"] for _, m in ticks] == [False, True] + [False] * 9 + [True, False]
     assert [m["frame"] for _, m in ticks] == list(range(13))
     assert rep.robots[0].synthetic_ticks == 11 and rep.robots[0].ticks == 13
+
+
+def test_synthesised_ticks_never_fall_before_their_frame():
+    """A rounded 33,333,333 ns step drifts early (70 ns after a second), so a synthetic tick
+    would miss the inputs stamped at its frame; ceil(k * period) never does."""
+    from replay.io.bag.ticks import Detection, synthesise
+    d = Detection(1_000, 1_000, True, 1000.0, 0.0, "top")
+    ticks = synthesise([d], 0, 1_000 + 2_000_000_000, 1e9 / 30)
+    after = [t.time_ns - 1_000 for t in ticks if t.time_ns > 1_000]
+    assert len(after) == 60                                       # the last frame, at exactly 2 s, is kept
+    for k, t in enumerate(after, start=1):
+        assert 0 <= t - k * 1e9 / 30 < 1
+    before = [t.time_ns for t in ticks if t.time_ns < 1_000]
+    assert before == []                                           # the bag starts 1 us before the detection
 
 
 def test_image_stamps_are_the_ticks(tmp_path):
@@ -458,6 +472,18 @@ def test_penalties_and_goalkeeper_role(tmp_path):
     roles = [(t, m["role"]) for t, m in log[f"/robot/{me}/info"]]
     assert roles == [(T0, "goalie"), (T0 + 400_000_000, "striker")]     # keeper 3 = us, then keeper 1
     assert [m["state"] for _, m in log["/game"]] == ["playing"]
+
+
+def test_team_number_change_follows_the_new_team(tmp_path):
+    """/robot_info changes team mid-bag (0 until the robot is configured, then 5): the
+    GameController's entry for team 5 names the goalkeeper from then on."""
+    msgs = odo_span(T0, T0 + SEC) + [("/robot_info", T0, robot_info(2, 0)),
+                                     ("/robot_info", T0 + 100_000_000, robot_info(2, 5)),
+                                     ("/gc/data", T0 + 200_000_000, gc(5, 2))]
+    _, log = import_one(tmp_path, msgs)
+    info = [(t, m) for t, m in log["/robot/2/info"]]
+    assert info[-1] == (T0 + 200_000_000, {"player": 2, "team": 5, "role": "goalie"})
+    assert info[1][1]["team"] == 5
 
 
 @pytest.mark.parametrize("player,role", [(1, "goalie"), (2, "striker")])

@@ -183,8 +183,10 @@ class RobotBag:
         d, h = (x, y) if v.coordinates == "polar" else (math.hypot(x, y), math.atan2(y, x))
         if not (finite(d, h) and d > 0.0):
             return tk.Detection(t, stamp, False, camera=cam)
-        px = best.ball_pixel_coordinates
-        return tk.Detection(t, stamp, True, d, h, cam, float(px.x), float(px.y), float(best.pixel_radius))
+        px, radius = best.ball_pixel_coordinates, float(best.pixel_radius)
+        if not (finite(float(px.x), float(px.y), radius) and radius > 0.0):   # no circle in the image
+            return tk.Detection(t, stamp, True, d, h, cam)
+        return tk.Detection(t, stamp, True, d, h, cam, float(px.x), float(px.y), radius)
 
     def plan(self) -> list[tk.Tick]:
         dets: list[tk.Detection] = []
@@ -209,7 +211,7 @@ class RobotBag:
             plan = tk.from_images(sorted(frames, key=lambda f: f.time_ns), dets)
         else:
             cams = max(1, len(set(self.p.vision.cameras.values())))
-            period = int(round(1e9 / (self.p.vision.fps_per_camera * cams)))
+            period = 1e9 / (self.p.vision.fps_per_camera * cams)
             plan = tk.synthesise(dets, self.first_ns, self.last_ns, period)
         return plan
 
@@ -267,7 +269,9 @@ class RobotBag:
         elif name == "robot_info":
             key = (int(m.player_number), int(m.team_number))
             if key != self._info_key and self._info_key is not None and key[0] == self.player:
-                yield t, "info", r.RobotInfo(player=self.player, team=key[1], role=self.role())
+                if key[1] != self.team:             # another team number: its GameController entry
+                    self.team, self.goalkeeper = key[1], None   # names the goalkeeper from now on
+                yield t, "info", r.RobotInfo(player=self.player, team=self.team, role=self.role())
             self._info_key = key
         elif name == "motion":
             yield from self._motion(t, m)

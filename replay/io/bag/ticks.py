@@ -20,6 +20,7 @@ All times are the bag's receive times (one clock for every topic of a robot).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -72,31 +73,45 @@ def from_images(frames: list[Frame], detections: list[Detection]) -> list[Tick]:
     return ticks
 
 
-def synthesise(detections: list[Detection], start_ns: int, end_ns: int, period_ns: int) -> list[Tick]:
-    """Rule 2: the detections, and phase-locked synthetic frames between them."""
-    if period_ns <= 0:
+def synthesise(detections: list[Detection], start_ns: int, end_ns: int, period_ns: float) -> list[Tick]:
+    """Rule 2: the detections, and phase-locked synthetic frames between them.
+
+    Frame k after a detection at d is at ``d + ceil(k * period_ns)`` (before the first one,
+    ``d - floor(k * period_ns)``): never before the frame it stands for, so it sees the inputs
+    stamped at that frame (a rounded 33,333,333 ns step drifts up to ~70 ns early in a second).
+    The forward run keeps a frame up to period / 1000 past ``end_ns``: the last message of a
+    producer that itself steps a rounded period arrives that little early.
+    """
+    if not period_ns > 0:
         raise ValueError("the tick period must be positive")
     dets = sorted(detections, key=lambda d: d.time_ns)
     ticks: list[Tick] = []
-    half = period_ns // 2
-    if not dets:
-        t = start_ns
-        while t <= end_ns:
+    half = period_ns / 2.0
+    slack = period_ns / 1000.0      # a producer's rounded period (k x 33,333,333 ns) ends a little early
+
+    def run(origin: int, stop) -> None:
+        k = 1
+        t = origin + math.ceil(period_ns)
+        while stop(t):
             ticks.append(Tick(t, None, None, True))
-            t += period_ns
+            k += 1
+            t = origin + math.ceil(k * period_ns)
+
+    if not dets:
+        ticks.append(Tick(start_ns, None, None, True))
+        run(start_ns, lambda t: t <= end_ns + slack)
         return ticks
     first = dets[0].time_ns
     back = []
-    t = first - period_ns
+    k = 1
+    t = first - math.floor(period_ns)
     while t >= start_ns:
         back.append(Tick(t, None, None, True))
-        t -= period_ns
+        k += 1
+        t = first - math.floor(k * period_ns)
     ticks.extend(reversed(back))
     for i, d in enumerate(dets):
         ticks.append(Tick(d.time_ns, d, d.camera, False))
         nxt = dets[i + 1].time_ns if i + 1 < len(dets) else None
-        t = d.time_ns + period_ns
-        while (t < nxt - half) if nxt is not None else (t <= end_ns):
-            ticks.append(Tick(t, None, None, True))
-            t += period_ns
+        run(d.time_ns, (lambda t, n=nxt: t < n - half) if nxt is not None else (lambda t: t <= end_ns + slack))
     return ticks
