@@ -59,8 +59,9 @@ def run() -> list[str]:
         return go
 
     def ours():
-        return (UnscentedKalmanFilter(4, 2, b.fx_moving, b.hx_position, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa),
-                UnscentedKalmanFilter(2, 2, b.fx_stationary, b.hx_position, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa))
+        sigma = dict(alpha=cfg.ukf_alpha, beta=cfg.ukf_beta, kappa=cfg.ukf_kappa, batched=True)
+        return (UnscentedKalmanFilter(4, 2, b.fx_moving, b.hx_position, **sigma),
+                UnscentedKalmanFilter(2, 2, b.fx_stationary, b.hx_position, **sigma))
 
     rows = [("ball_step (full model, both modes)", _best(full) / n)]
     rows.append(("filters.ukf x2 (bare predict+update)", _best(filters_pair(ours)) / n))

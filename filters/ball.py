@@ -24,8 +24,23 @@ import numpy as np
 
 from filters import ukf
 from filters.config import FilterConfig
+from filters.models import (  # noqa: F401 - re-exported: the models' public home was this module
+    add_head_noise,
+    fx_moving,
+    head_inflation,
+    hx_position,
+    linear_update,
+    mahalanobis2,
+    mode_weight,
+    observation,
+    odometry_transform,
+    polar_cov,
+    polar_cov3,
+    process_noise,
+    tick_inputs,
+)
 from replay.core import records as r
-from replay.core.geometry import polar_to_xy, to_field
+from replay.core.geometry import to_field
 from replay.core.tick import Tick
 
 
@@ -35,7 +50,8 @@ class ModeState:
 
     ``cand``/``cand_P``: the last outlier (robot frame, carried through odometry, its covariance
     growing by ``outlier_agree_speed_mm_s``), which the next outlier must agree with to extend
-    the run; ``None`` when there is no run.
+    the run; ``None`` when there is no run. ``cand_age_s`` and ``cand_grow_mm2``: its age and
+    the variance that growth added (``reinit_velocity`` takes them back out).
     """
 
     x: np.ndarray
@@ -43,6 +59,8 @@ class ModeState:
     outliers: int = 0
     cand: Optional[np.ndarray] = None
     cand_P: Optional[np.ndarray] = None
+    cand_age_s: float = 0.0                    # seconds since the held outlier
+    cand_grow_mm2: float = 0.0                 # variance cand_P gained for the agreement test
 
 
 # what _measure did with a detection
@@ -65,133 +83,47 @@ class BallState:
     last_gated: bool = False                   # this tick's detection was gated out
     moving_alt: Optional[ModeState] = None     # moving mode without the pending (unconfirmed) outlier
     pending_w: float = 0.0                     # w when that outlier arrived (switch deferred, not lost)
+    roll: Optional["RollOut"] = None           # unseen_hold: where the moving ball stops if it only rolls
+
+
+@dataclass(frozen=True)
+class RollOut:
+    """The moving mode's ball as last seen, rolled out under the deceleration alone (unseen_hold).
+
+    ``stop_at``: where it comes to rest (robot frame, carried through odometry); it has
+    stopped once ``speed_mm_s - decel_mm_s2 * unseen_s`` is under ``stopped_mm_s``. The mode
+    follows this rather than the moving mode's mean velocity, which decays far slower while
+    unseen: its grown covariance meets the clamp (a ball stops rather than reverses).
+    """
+
+    speed_mm_s: float
+    unseen_s: float
+    stop_at: np.ndarray
+
+    def stopped(self, cfg: FilterConfig) -> bool:
+        return self.speed_mm_s - cfg.decel_mm_s2 * self.unseen_s < cfg.stopped_mm_s
+
+
+def _roll_out(roll: Optional[RollOut], mov: ModeState, used: bool, dt: float, odo,
+              cfg: FilterConfig) -> Optional[RollOut]:
+    """The roll-out after this tick: restarted at the moving mode when it used a detection,
+    else aged by dt and carried through odometry."""
+    if used:
+        x = mov.x
+        s = math.hypot(float(x[2]), float(x[3]))
+        reach = s / (2.0 * cfg.decel_mm_s2) if cfg.decel_mm_s2 > 0.0 else 0.0   # v t - a t^2 / 2 at t = s / a
+        return RollOut(s, 0.0, _frozen(np.array([x[0] + x[2] * reach, x[1] + x[3] * reach])))
+    if roll is None:
+        return None
+    p = roll.stop_at
+    if odo is not None:
+        p = _frozen(odometry_transform(p, np.zeros((2, 2)), *odo, cfg)[0])
+    return RollOut(roll.speed_mm_s, roll.unseen_s + dt, p)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
-
-
-# ---------------------------------------------------------------- models (batched over sigma points)
-
-
-def fx_moving(s: np.ndarray, dt: float, friction_per_s: float = 1.0, decel_mm_s2: float = 0.0) -> np.ndarray:
-    """Constant velocity with linear deceleration (stopping, never reversing) and friction."""
-    p, v = s[:, :2], s[:, 2:]
-    if decel_mm_s2 > 0.0:
-        speed = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
-        inv = 1.0 / np.maximum(speed, 1e-12)
-        t = np.minimum(dt, speed / decel_mm_s2)
-        p = p + v * (t - 0.5 * decel_mm_s2 * t * t * inv)[:, None]
-        v = v * np.maximum(0.0, 1.0 - decel_mm_s2 * dt * inv)[:, None]
-    else:
-        p = p + v * dt
-    if friction_per_s != 1.0:
-        v = v * friction_per_s ** dt
-    return np.concatenate((p, v), axis=1)
-
-
-def hx_position(s: np.ndarray) -> np.ndarray:
-    return s[:, :2]
-
-
-# ---------------------------------------------------------------- noise models
-
-
-def polar_cov3(d: float, h: float, sigma_d: float, sigma_h: float) -> tuple[float, float, float]:
-    """(xx, xy, yy) of the Cartesian covariance of a polar point (d, h) with sigmas
-    (sigma_d, sigma_h): J diag(sigma_d^2, sigma_h^2) J^T with J = d(x, y)/d(d, h)."""
-    c, s = math.cos(h), math.sin(h)
-    a, b = sigma_d * sigma_d, (d * sigma_h) ** 2
-    return a * c * c + b * s * s, (a - b) * c * s, a * s * s + b * c * c
-
-
-def polar_cov(d: float, h: float, sigma_d: float, sigma_h: float) -> np.ndarray:
-    xx, xy, yy = polar_cov3(d, h, sigma_d, sigma_h)
-    return np.array([[xx, xy], [xy, yy]])
-
-
-def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig):
-    """(z, R) from a detection, or None if it is unusable. §3.2.1 with §3.2.4's blur."""
-    d, h = vision.distance_mm, vision.heading_rad
-    if d is None or h is None or not (math.isfinite(d) and math.isfinite(h)):
-        return None
-    if not 0.0 < d <= cfg.max_obs_distance_mm:
-        return None
-    sd = cfg.sigma_d_frac * d + cfg.sigma_d_mm
-    sh = cfg.sigma_h_rad + (cfg.head_blur_s * head_speed if cfg.head_compensation else 0.0)
-    R = polar_cov(d, h, sd, sh)
-    R[0, 0] += cfg.r_floor_mm2
-    R[1, 1] += cfg.r_floor_mm2
-    return np.array(polar_to_xy(d, h)), R
-
-
-def head_inflation(px: float, py: float, dyaw: float, dpitch: float,
-                   cfg: FilterConfig) -> tuple[float, float, float]:
-    """§3.2.4: head motion since the last frame, as a polar position covariance at (px, py)."""
-    d = math.hypot(px, py)
-    if d <= 0.0:
-        return 0.0, 0.0, 0.0
-    return polar_cov3(d, math.atan2(py, px), cfg.head_pitch_gain * abs(dpitch) * d,
-                      cfg.head_yaw_gain * abs(dyaw))
-
-
-def odometry_transform(x: np.ndarray, P: np.ndarray, fwd: float, left: float, turn: float,
-                       cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """§3.2.3: translate by (-forward, -left), rotate by -turn into the new robot frame.
-
-    Returns (x, P) transformed exactly and the odometry noise Q_odo: translation sigma
-    ``odo_trans_frac * |(fwd, left)|`` (isotropic) and turn sigma ``odo_turn_frac * |turn|``
-    through the Jacobian of the rotation, ``d(R(-t) p)/dt = (p_y, -p_x)`` (and for v).
-    """
-    c, s = math.cos(turn), math.sin(turn)
-    xl = x.tolist()
-    px, py = xl[0] - fwd, xl[1] - left
-    nx, ny = c * px + s * py, -s * px + c * py
-    st2 = (cfg.odo_trans_frac * math.hypot(fwd, left)) ** 2
-    sth = cfg.odo_turn_frac * abs(turn)
-    if len(xl) == 2:
-        T = np.array([[c, s], [-s, c]])
-        xn = np.array([nx, ny])
-        J = np.array([ny, -nx]) * sth
-        Qo = J[:, None] * J + np.array([[st2, 0.0], [0.0, st2]])
-    else:
-        vx, vy = c * xl[2] + s * xl[3], -s * xl[2] + c * xl[3]
-        T = np.array([[c, s, 0.0, 0.0], [-s, c, 0.0, 0.0], [0.0, 0.0, c, s], [0.0, 0.0, -s, c]])
-        xn = np.array([nx, ny, vx, vy])
-        J = np.array([ny, -nx, vy, -vx]) * sth
-        Qo = J[:, None] * J
-        Qo[0, 0] += st2
-        Qo[1, 1] += st2
-    Pn = T @ P @ T.T
-    return xn, 0.5 * (Pn + Pn.T), Qo
-
-
-def linear_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Measurement update for ``h(x) = x[:2]`` given ``S = P[:2, :2] + R``.
-
-    For a linear h the unscented transform is exact, so this equals ``ukf.update`` with
-    ``hx_position`` (tests/test_ball.py checks it to 1e-9); it skips the sigma points.
-    """
-    a, b, d = S[0, 0], S[0, 1], S[1, 1]
-    det = a * d - b * b
-    SI = np.array([[d, -b], [-b, a]]) / det
-    PH = P[:, :2]
-    K = PH @ SI
-    xn = x + K @ (z - x[:2])
-    Pn = P - K @ PH.T
-    return xn, 0.5 * (Pn + Pn.T)
-
-
-def mode_weight(x: np.ndarray, P: np.ndarray) -> float:
-    """§3.2.2: w = v^T Sigma_v^-1 v from the moving mode's velocity and its 2x2 covariance."""
-    vx, vy = float(x[2]), float(x[3])
-    a, b, d = float(P[2, 2]), float(P[2, 3]), float(P[3, 3])
-    det = a * d - b * b
-    if not det > 0.0:
-        return 0.0
-    w = (d * vx * vx - 2.0 * b * vx * vy + a * vy * vy) / det
-    return w if math.isfinite(w) and w > 0.0 else 0.0
 
 
 # ---------------------------------------------------------------- the step
@@ -217,25 +149,11 @@ def _time_update(m: ModeState, dt: float, odo, head, extra: float,
     (+ ``extra`` mm^2 on the position diagonal while the robot is unstable)."""
     x, P = m.x, m.P
     n = x.shape[0]
-    if n == 4:
-        q = cfg.q_acc_mm2_s3
-        a, b, c = q * dt ** 3 / 3.0, q * dt * dt / 2.0, q * dt
-        Q = np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]])
-    else:
-        a = cfg.q_stat_mm2_s * dt
-        Q = np.array([[a, 0.0], [0.0, a]])
-    if extra:
-        Q[0, 0] += extra
-        Q[1, 1] += extra
+    Q = process_noise(n, dt, cfg, extra)
     if odo is not None:
         x, P, Qo = odometry_transform(x, P, *odo, cfg)
         Q += Qo
-    if head is not None:
-        xx, xy, yy = head_inflation(float(x[0]), float(x[1]), head[0], head[1], cfg)
-        Q[0, 0] += xx
-        Q[0, 1] += xy
-        Q[1, 0] += xy
-        Q[1, 1] += yy
+    add_head_noise(Q, float(x[0]), float(x[1]), head, cfg)
     if n == 4:                                  # nonlinear (deceleration stops the ball): UKF
         wm, wc, c = ukf.merwe_weights(4, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         x, P, rep = ukf.predict(x, P, Q, fx_moving, dt, wm, wc, c,
@@ -244,14 +162,16 @@ def _time_update(m: ModeState, dt: float, odo, head, extra: float,
         P, rep = P + Q, 0
     if not _finite(x, P):
         return m, rep + 1                       # keep the last sound state
-    cand, cand_P = m.cand, m.cand_P
+    cand, cand_P, age, grow = m.cand, m.cand_P, m.cand_age_s, m.cand_grow_mm2
     if cand is not None:
-        cand, cand_P = _carry_candidate(cand, cand_P, dt, odo, cfg)
-    return ModeState(_frozen(x), _frozen(P), m.outliers, cand, cand_P), rep
+        cand, cand_P, g = _carry_candidate(cand, cand_P, dt, odo, cfg)
+        age, grow = age + dt, grow + g
+    return ModeState(_frozen(x), _frozen(P), m.outliers, cand, cand_P, age, grow), rep
 
 
 def _carry_candidate(c: np.ndarray, cP: np.ndarray, dt: float, odo, cfg: FilterConfig):
-    """The held outlier through odometry; it may have moved ``outlier_agree_speed_mm_s * dt``."""
+    """The held outlier through odometry; it may have moved ``outlier_agree_speed_mm_s * dt``
+    (returned: the variance that adds)."""
     Q = np.zeros((2, 2))
     if odo is not None:
         c, cP, Q = odometry_transform(c, cP, *odo, cfg)
@@ -260,13 +180,11 @@ def _carry_candidate(c: np.ndarray, cP: np.ndarray, dt: float, odo, cfg: FilterC
     Q[1, 1] += g
     cP = cP + Q
     if not _finite(c, cP):
-        return None, None
-    return _frozen(c), _frozen(cP)
+        return None, None, 0.0
+    return _frozen(c), _frozen(cP), g
 
 
-def _mahalanobis2(y0: float, y1: float, a: float, b: float, d: float) -> float:
-    det = a * d - b * b
-    return (d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det if det > 0.0 else math.inf
+_mahalanobis2 = mahalanobis2
 
 
 def _agrees(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> bool:
@@ -282,10 +200,34 @@ def _outlier(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> t
     """A detection outside the gate (or held): extend the run if it agrees with the held
     outlier, else start a new run; ``gate_reinit_frames`` agreeing outliers re-initialise the
     mode at the detection."""
-    run = m.outliers + 1 if _agrees(m, z, R, cfg) else 1
+    agrees = _agrees(m, z, R, cfg)
+    run = m.outliers + 1 if agrees else 1
     if run >= cfg.gate_reinit_frames:
+        if cfg.reinit_velocity and agrees and m.x.shape[0] == 4 and m.cand_age_s > 0.0:
+            return _init_two_point(m, z, R, cfg), REINIT
         return _init_mode(m.x.shape[0], z, R, cfg), REINIT
     return ModeState(m.x, m.P, run, _frozen(z.copy()), _frozen(R.copy())), OUTLIER
+
+
+def _init_two_point(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> ModeState:
+    """The moving mode re-initialised from the last two agreeing outliers, the Kalman way: the
+    held outlier with the prior velocity, carried ``cand_age_s`` at constant velocity, then
+    updated with this detection. The velocity it gets is the two-point one, shrunk by its
+    significance (a kicked ball that left the gate is moving, not stationary; a noisy pair
+    far away stays near v = 0)."""
+    dt = m.cand_age_s
+    Rc = np.asarray(m.cand_P) - np.eye(2) * m.cand_grow_mm2      # the held outlier's own noise
+    x = np.array([m.cand[0], m.cand[1], 0.0, 0.0])
+    P = np.zeros((4, 4))
+    P[:2, :2] = Rc
+    P[2, 2] = P[3, 3] = cfg.init_vel_var_mm2_s2
+    F = np.eye(4)
+    F[0, 2] = F[1, 3] = dt
+    x, P = F @ x, F @ P @ F.T
+    xn, Pn = linear_update(x, P, z, P[:2, :2] + R)
+    if not (_finite(xn, Pn) and ukf.is_pd(Pn)):
+        return _init_mode(4, z, R, cfg)
+    return ModeState(_frozen(xn), _frozen(0.5 * (Pn + Pn.T)))
 
 
 def _measure(m: ModeState, z: np.ndarray, R: np.ndarray, cfg: FilterConfig,
@@ -320,7 +262,7 @@ def _forget_velocity(m: ModeState, cfg: FilterConfig) -> ModeState:
     P = np.zeros((4, 4))
     P[:2, :2] = m.P[:2, :2]
     P[2, 2] = P[3, 3] = cfg.init_vel_var_mm2_s2
-    return ModeState(_frozen(x), _frozen(P), m.outliers, m.cand, m.cand_P)
+    return ModeState(_frozen(x), _frozen(P), m.outliers, m.cand, m.cand_P, m.cand_age_s, m.cand_grow_mm2)
 
 
 def _is_pd(P: np.ndarray) -> bool:
@@ -340,36 +282,15 @@ def _mode(state_mode: str, since_ns: int, now_ns: int, w: float, cfg: FilterConf
 
 
 def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tuple[BallState, r.BallEstimate]:
+    if cfg.model == "imm":
+        from filters.imm import imm_step  # the same inputs, another filter (docs/filters.md)
+        return imm_step(state, tick, cfg)
     now = tick.time_ns
     prev = state if state is not None else BallState(time_ns=now, mode_since_ns=now)
-    dt = min(max((now - prev.time_ns) * 1e-9, 0.0), cfg.max_dt_s)
-
-    # sample and hold; a non-finite reading is ignored (it would poison every later difference)
-    head, odo_now = prev.head, prev.odometry
-    if tick.head is not None and math.isfinite(tick.head.yaw_rad + tick.head.pitch_rad):
-        head = tick.head
-    o = tick.odometry
-    if o is not None and math.isfinite(o.forward_mm + o.left_mm + o.turn_rad):
-        odo_now = o
-    dhead, head_speed = None, 0.0
-    if head is not None and prev.head is not None:
-        dyaw, dpitch = head.yaw_rad - prev.head.yaw_rad, head.pitch_rad - prev.head.pitch_rad
-        if dt > 0.0:
-            head_speed = math.hypot(dyaw, dpitch) / dt
-        if cfg.head_compensation and (dyaw or dpitch):
-            dhead = (dyaw, dpitch)
-    dodo = None
-    if cfg.odometry_compensation and odo_now is not None and prev.odometry is not None:
-        p = prev.odometry
-        delta = (odo_now.forward_mm - p.forward_mm, odo_now.left_mm - p.left_mm, odo_now.turn_rad - p.turn_rad)
-        if any(delta):
-            dodo = delta
-
-    # fallen, getting up or diving: the camera looks anywhere and odometry slips (docs/filters.md)
-    unstable = tick.motion is not None and tick.motion.stance in cfg.unstable_stances.split(",")
-    extra = cfg.unstable_var_mm2_s * dt if unstable else 0.0
-    obs = observation(tick.vision, head_speed, cfg) if tick.vision.seen and not unstable else None
-    rejected = prev.rejected + (1 if tick.vision.seen and not unstable and obs is None else 0)
+    inp = tick_inputs(tick, prev.time_ns, prev.odometry, prev.head, cfg)
+    dt, head, odo_now, dhead, dodo, obs = inp.dt, inp.head, inp.odometry, inp.dhead, inp.dodo, inp.obs
+    extra = cfg.unstable_var_mm2_s * dt if inp.unstable else 0.0
+    rejected = prev.rejected + (1 if inp.rejected else 0)
     mov, sta, repairs = prev.moving, prev.stationary, prev.repairs
     mode, since = prev.mode, prev.mode_since_ns
     out_m = out_s = None                        # what each mode did with this tick's detection
@@ -393,7 +314,7 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
             # lost and found: after a long unseen stretch the velocity is forgotten and a
             # detection outside a mode's gate re-initialises it at once
             lost = prev.frames_since_seen >= cfg.lost_reinit_frames
-            if lost:
+            if lost and not (cfg.unseen_hold and mode == "moving"):   # a rolling ball keeps its velocity
                 mov, alt = _forget_velocity(mov, cfg), None
             if alt is not None:                 # a pending outlier: confirmed by an agreeing one?
                 confirmed = _agrees(sta, *obs, cfg)
@@ -417,13 +338,24 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
                     mov, out_m = _init_mode(4, *obs, cfg), REINIT
                 if out_s == OUTLIER:
                     sta, out_s = _init_mode(2, *obs, cfg), REINIT
-            if out_m == REINIT:                 # v = 0 with a large variance: a stationary estimate
-                mode, since, alt = "stationary", now, None
+            if out_m == REINIT:                 # v = 0 with a large variance: a stationary estimate;
+                alt = None                      # with a two-point velocity, whatever w says at once
+                moving_now = cfg.reinit_velocity and mode_weight(mov.x, mov.P) > cfg.mode_threshold
+                mode, since = ("moving" if moving_now else "stationary"), now
 
     valid = mov is not None
     w = mode_weight(mov.x, mov.P) if valid else 0.0
     held = alt is not None and mode == "stationary"
-    if valid and not held:                      # no switch on an unconfirmed outlier, but on its
+    evidence = ACCEPTED in (out_m, out_s) or REINIT in (out_m, out_s)
+    roll = _roll_out(prev.roll, mov, out_m in (ACCEPTED, REINIT), dt, dodo, cfg) if valid and cfg.unseen_hold else None
+    if valid and cfg.unseen_hold and not evidence:
+        # unseen (or gated out) is not evidence of stopping: the w rule waits for a detection;
+        # the one transition is the ball rolling out under the deceleration (RollOut)
+        if mode == "moving" and roll is not None and roll.stopped(cfg):
+            mode, since = "stationary", now
+            sta = ModeState(roll.stop_at, _frozen(mov.P[:2, :2].copy()), sta.outliers, sta.cand,
+                            sta.cand_P, sta.cand_age_s, sta.cand_grow_mm2)
+    elif valid and not held:                    # no switch on an unconfirmed outlier, but on its
         mode, since = _mode(mode, since, now, max(w, prev.pending_w) if confirmed else w, cfg)  # confirmation
     # "seen": the reported mode used this tick's detection (updated or re-initialised at it)
     used = out_m if mode == "moving" else out_s
@@ -433,7 +365,7 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
 
     new_state = BallState(now, odo_now, head, mov, sta, mode, since, fss, rejected, repairs,
                           prev.gated + (1 if gated else 0), gated, alt,
-                          (prev.pending_w if obs is None else w) if held else 0.0)
+                          (prev.pending_w if obs is None else w) if held else 0.0, roll)
     return new_state, estimate(tick, new_state, w)
 
 

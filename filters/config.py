@@ -20,12 +20,14 @@ from replay.core.params import param, validate
 # 0.9 per update at the report's 30 Hz, expressed per second so a dropped frame changes nothing.
 SEED_FRICTION_PER_S = 0.9 ** 30
 STANCES = ("stand", "walk", "sit", "tall", "squat", "dive_left", "dive_right", "fallen", "getup", "kick")
-PRESETS = ("physical", "seed")
+PRESETS = ("physical", "seed", "imm")
 
 
 @dataclass(frozen=True)
 class FilterConfig:
     preset: str = "physical"                 # the preset these values started from (a label, not a knob)
+    model: str = param("dual", choices=("dual", "imm"), cite="§3.2.2 'dual': the report's two modes chosen by "
+                       "the w rule; 'imm' (ours): an interacting multiple model filter over the same two models")
 
     # §3.1 Unscented Kalman Filter: van der Merwe scaled sigma points
     ukf_alpha: float = param(1.0, gt=0.0, le=10.0, cite="§3.1 spread of the sigma points (seed 0.5: "
@@ -64,6 +66,38 @@ class FilterConfig:
     mode_min_dwell_s: float = param(0.1, ge=0.0, le=10.0, cite="(ours) minimum time in a mode before switching "
                                     "(seed 0: the report has none)")
 
+    # being unseen is not evidence of stopping (ours; docs/filters.md "Unseen is not stopped")
+    unseen_hold: bool = param(True, cite="(ours) while no mode uses a detection the w rule is not applied: a "
+                              "moving ball stays moving until the moving model's predicted speed is under "
+                              "stopped_mm_s, then stops there (seed False: the report's w decays while unseen)")
+    stopped_mm_s: float = param(50.0, ge=0.0, le=5000.0, cite="(ours) the speed under which the moving model's "
+                                "ball has stopped under the rolling deceleration")
+    reinit_velocity: bool = param(True, cite="(ours) a mode re-initialised by agreeing outliers starts with their "
+                                  "two-point velocity, and the w rule applies at once (seed False: v = 0)")
+
+    # the IMM (model = "imm", ours; docs/filters.md "The IMM"): Markov mode transitions per second
+    imm_kick_rate_per_s: float = param(0.5, gt=0.0, le=100.0, cite="(ours) stationary -> moving rate: "
+                                       "how often a still ball is kicked")
+    imm_stop_rate_per_s: float = param(0.5, gt=0.0, le=100.0, cite="(ours) moving -> stationary rate of a ball "
+                                       "that still rolls (an obstacle stops it)")
+    imm_stopped_rate_per_s: float = param(10.0, gt=0.0, le=1000.0, cite="(ours) moving -> stationary rate once the "
+                                          "moving model's predicted speed is under stopped_mm_s (it has rolled out)")
+    imm_own_kick_rate_per_s: float = param(20.0, gt=0.0, le=1000.0, cite="(ours) stationary -> moving rate while "
+                                           "the robot itself kicks a ball within imm_own_kick_reach_mm (its stance "
+                                           "'kick'; cf. §2.1.2, B-Human's clipped balls)")
+    imm_own_kick_reach_mm: float = param(500.0, ge=0.0, le=5000.0, cite="(ours) a ball this close may be the one "
+                                         "the robot is kicking")
+    imm_kick_sd_mm_s: float = param(1500.0, gt=0.0, le=20000.0, cite="(ours) the stationary model's velocity "
+                                    "sd: the speed a kick may give it (its mean velocity stays 0)")
+    imm_clutter_per_m2: float = param(5.0e-4, gt=0.0, le=1.0e6, cite="(ours) false positives per m^2 per frame "
+                                      "where the ball may be: the simulator's 0.3 % of frames spread over ~1 rad "
+                                      "x 0.3-3 m, ~5e-4 at 2 m (docs/sim2d.md); a detection less likely the ball "
+                                      "than one of these is an outlier")
+    imm_moving_above: float = param(0.5, gt=0.0, lt=1.0, cite="(ours) report 'moving' when P(moving) exceeds this "
+                                    "(0.5: the more probable model)")
+    imm_combined_position: bool = param(True, cite="(ours) report the IMM's combined (probability-weighted) "
+                                        "position, not the more probable model's; the velocity is the reported mode's")
+
     # lost and found: gating on the innovation's squared Mahalanobis distance (the report has none)
     gate_chi2: float = param(30.0, gt=0.0, le=1.0e6, cite="(ours) 2-dof chi-square gate (p ~ 3e-7 for a good fit)")
     gate_reinit_frames: int = param(2, ge=1, le=1000, cite="(ours) consecutive agreeing outliers that "
@@ -93,6 +127,9 @@ class FilterConfig:
     # while fallen, getting up or diving the camera looks anywhere and odometry slips (ours)
     unstable_stances: str = param("fallen,getup,dive_left,dive_right", subset=STANCES,
                                   cite="(ours) stances whose detections are not used (comma-separated)")
+    unstable_sd_frac: float = param(0.1, ge=0.0, le=100.0, cite="(ours) an unstable robot's detections are used "
+                                    "with this x distance added to the distance sigma (a dive's low camera reads "
+                                    "up to 1.76 x the distance, docs/sim2d.md); 0: not used (seed)")
     unstable_var_mm2_s: float = param(250000.0, ge=0.0, le=1.0e10, cite="(ours) position variance added per "
                                       "second while unstable")
 
@@ -129,6 +166,11 @@ def filter_preset(name: str = "physical") -> FilterConfig:
             mode_threshold=3.5e-3,           # §3.2.2 "a weighting greater than 3.5e-3"
             mode_exit_ratio=1.0,             # the report had no hysteresis ...
             mode_min_dwell_s=0.0,            # ... and no dwell
+            unstable_sd_frac=0.0,            # (ours, as before) an unstable robot's detections are ignored
+            unseen_hold=False,               # §3.2.2 w decays while unseen (the weakness the issue names)
+            reinit_velocity=False,
             # the lost-and-found gating is ours in both presets: the report gives no rule
         )
+    if name == "imm":
+        return replace(FilterConfig(), preset="imm", model="imm")
     raise ValueError(f"unknown filter preset {name!r} (known: {', '.join(PRESETS)})")

@@ -13,8 +13,10 @@ points, on purpose (tests/test_ukf.py runs the same problems through both):
 
 Differences from filterpy:
 
-* ``fx(sigmas, dt, **fx_args)`` and ``hx(sigmas, **hx_args)`` receive *all* sigma points at
-  once as an ``(n_sigma, dim)`` array and return ``(n_sigma, dim_out)``: no Python loop.
+* The class takes filterpy's per-point ``fx(x, dt, **fx_args)`` and ``hx(x, **hx_args)``
+  unchanged; with ``batched=True`` (and in the pure core below, which ``filters.ball`` calls)
+  they receive *all* sigma points at once as an ``(n_sigma, dim)`` array and return
+  ``(n_sigma, dim_out)``: no Python loop.
 * ``P`` is kept exactly symmetric (``(P + P^T) / 2`` after every step).
 * A failed Cholesky factorisation, or a ``P`` that is not positive definite after an update
   (``P - K S K^T`` can lose definiteness by cancellation when ``R << P``), is repaired by
@@ -141,13 +143,29 @@ def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, hx: Calla
     return Update(xn, Pn, y, S, K, float(y @ SI @ y), int(rep))
 
 
+def _per_point(f: Callable, n_args: int) -> Callable:
+    """A filterpy-style model of one point (``fx(x, dt, **kw)`` or ``hx(x, **kw)``) applied to
+    every sigma point (rows of an (n_sigma, dim) array)."""
+    if n_args == 2:
+        return lambda s, dt, **kw: np.stack([np.asarray(f(p, dt, **kw), dtype=float) for p in s])
+    return lambda s, **kw: np.stack([np.atleast_1d(np.asarray(f(p, **kw), dtype=float)) for p in s])
+
+
 class UnscentedKalmanFilter:
-    """filterpy-compatible UKF over batched ``fx``/``hx`` (see the module docstring)."""
+    """A drop-in for filterpy's ``UnscentedKalmanFilter`` (see the module docstring).
+
+    ``fx(x, dt, **fx_args)`` and ``hx(x, **hx_args)`` are filterpy's: functions of one point,
+    called for each sigma point. With ``batched=True`` they receive every sigma point at once
+    as an ``(n_sigma, dim)`` array and return ``(n_sigma, dim_out)`` (no Python loop: what
+    ``filters.ball`` uses)."""
 
     def __init__(self, dim_x: int, dim_z: int, fx: Callable, hx: Callable,
-                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0):
+                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, *, batched: bool = False):
         self._dim_x, self._dim_z = int(dim_x), int(dim_z)
-        self.fx, self.hx = fx, hx
+        self.batched = bool(batched)
+        self.fx_point, self.hx_point = fx, hx
+        self.fx = fx if batched else _per_point(fx, 2)
+        self.hx = hx if batched else _per_point(hx, 1)
         self.Wm, self.Wc, self._c = merwe_weights(self._dim_x, float(alpha), float(beta), float(kappa))
         self.x = np.zeros(dim_x)
         self.P = np.eye(dim_x)

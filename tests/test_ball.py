@@ -403,16 +403,38 @@ def test_property_covariances_stay_symmetric_positive_definite(steps, preset):
                 np.linalg.cholesky(P)
 
 
-def test_unstable_stance_ignores_detections_and_grows_variance():
+def _fallen_at(d, h, frames):
     fallen = r.MotionState(stance="fallen")
-    ticks = [tick(i, 1500.0, 0.0) for i in range(20)]
-    ticks += [Tick(robot=1, frame=i, time_ns=i * FRAME, motion=fallen,
-                   vision=r.VisionBall(frame=i, seen=True, distance_mm=300.0, heading_rad=2.0)) for i in range(20, 30)]
-    outs = run(ticks)
+    return [Tick(robot=1, frame=i, time_ns=i * FRAME, motion=fallen,
+                 vision=r.VisionBall(frame=i, seen=True, distance_mm=d, heading_rad=h)) for i in frames]
+
+
+def test_unstable_stance_with_sd_frac_zero_ignores_detections_and_grows_variance():
+    cfg = dataclasses.replace(PHYS, unstable_sd_frac=0.0)
+    outs = run([tick(i, 1500.0, 0.0) for i in range(20)] + _fallen_at(300.0, 2.0, range(20, 30)), cfg)
     s19, e19 = outs[19]
     s29, e29 = outs[29]
     assert e29.x_mm == pytest.approx(e19.x_mm) and not e29.seen and s29.rejected == 0
     assert e29.cov[0][0] > e19.cov[0][0] + PHYS.unstable_var_mm2_s * 9 / 30
+
+
+def test_unstable_stance_uses_detections_with_a_wider_distance_sigma():
+    """A fallen robot's detections still say where the ball is (the ball rolled away while it
+    fell: it must not be lost for the whole get-up), with the distance sigma widened by
+    unstable_sd_frac x distance."""
+    outs = run([tick(i, 1500.0, 0.0) for i in range(20)] + _fallen_at(900.0, 1.0, range(20, 30)))
+    e29 = outs[29][1]
+    assert e29.seen and math.hypot(e29.x_mm - 900 * math.cos(1.0), e29.y_mm - 900 * math.sin(1.0)) < 50.0
+    cfg = PHYS
+    z, R = b.observation(r.VisionBall(frame=0, seen=True, distance_mm=2000.0, heading_rad=0.0), 0.0, cfg,
+                         cfg.unstable_sd_frac)
+    sd = (cfg.sigma_d_frac + cfg.unstable_sd_frac) * 2000.0 + cfg.sigma_d_mm
+    assert R[0, 0] == pytest.approx(sd * sd + cfg.r_floor_mm2)
+    # and the variance still grows by unstable_var_mm2_s while fallen (odometry slips)
+    unseen = run([tick(i, 1500.0, 0.0) for i in range(20)] + [
+        Tick(robot=1, frame=i, time_ns=i * FRAME, motion=r.MotionState(stance="fallen"),
+             vision=r.VisionBall(frame=i, seen=False)) for i in range(20, 30)])
+    assert unseen[29][1].cov[0][0] > unseen[19][1].cov[0][0] + PHYS.unstable_var_mm2_s * 9 / 30
 
 
 def test_non_finite_head_and_odometry_are_ignored():

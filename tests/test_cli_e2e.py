@@ -32,7 +32,7 @@ def test_replay_check_is_exact_on_a_simulator_log(penalty_log):
 
 
 def test_check_fails_with_a_changed_parameter(penalty_log):
-    p = run("replay", penalty_log, "--check", "--set", "filters.mode_threshold=1e9")
+    p = run("replay", penalty_log, "--check", "--set", "filters.imm_kick_rate_per_s=50")
     assert p.returncode == 1
     assert "mismatch at robot 1 frame" in p.stdout
 

@@ -130,7 +130,7 @@ def small_filters():
 def test_modes_shape(small_modes):
     d = small_modes
     for key in ("no_bias", "bias"):
-        for preset in ("seed", "physical"):
+        for preset in ("seed", "physical", "imm"):
             m = d["stance_bias"][key][preset]
             assert 0.0 <= m["accuracy_pct"] <= 100.0
             k = m["kick_delay_ms"]
@@ -141,10 +141,11 @@ def test_modes_shape(small_modes):
 
 def test_filters_rmse(small_filters):
     d = small_filters
-    expected = {"raw", "seed", "physical"} | ({"filterpy"} if "reference" in d["filterpy"] else set())
+    expected = {"raw", "seed", "physical", "imm"} | ({"filterpy"} if "reference" in d["filterpy"] else set())
     assert set(d["rmse_mm"]) == expected
     assert all(v > 0 for v in d["rmse_mm"].values())
     assert d["rmse_mm"]["physical"] < d["rmse_mm"]["raw"]  # a filter beats raw detections upright
+    assert d["rmse_mm"]["imm"] < d["rmse_mm"]["raw"]
     assert len(set(d["samples"].values())) == 1  # the same frames for every estimator
 
 

@@ -29,7 +29,7 @@ def test_replay_reproduces_online_outputs_exactly(minilog):
 
 
 def test_check_reports_first_mismatch_when_config_differs(minilog):
-    cfg = load_config(overrides=["filters.mode_threshold=1e9"])
+    cfg = load_config(overrides=["filters.imm_kick_rate_per_s=50"])
     rep = check(Replayer(minilog, cfg))
     assert not rep.ok
     assert rep.first is not None and rep.first.topic in ("ball", "behaviour", "team_ball")

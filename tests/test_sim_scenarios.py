@@ -66,7 +66,7 @@ def test_penalty_deterministic_and_replays_exactly(tmp_path):
     ra = simulate("penalty", seed=5, out=a, shots=3)
     simulate("penalty", seed=5, out=b, shots=3)
     assert _digest(a) == _digest(b)
-    checked, bad = _replay_mismatches(a, preset("physical"))
+    checked, bad = _replay_mismatches(a, preset())
     assert checked > 100 and bad == 0
     assert len(ra.trials) == 3 and ra.summary_line().startswith("penalty:")
     assert ra.to_dict()["summary"]["shots"] == 3
@@ -97,7 +97,7 @@ def test_scenarios_run_and_replay(tmp_path, name, params):
     p = tmp_path / f"{name}.mcap"
     res = simulate(name, seed=3, out=p, **params)
     assert res.trials and res.summary and not res.interrupted
-    checked, bad = _replay_mismatches(p, preset("physical"))
+    checked, bad = _replay_mismatches(p, preset())
     assert checked > 0 and bad == 0
 
 

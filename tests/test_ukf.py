@@ -49,7 +49,7 @@ PROBLEMS = {
 
 
 def _pair(hx, dim_z, R, alpha, beta, kappa):
-    ours = UnscentedKalmanFilter(4, dim_z, fx_cv, hx, alpha=alpha, beta=beta, kappa=kappa)
+    ours = UnscentedKalmanFilter(4, dim_z, fx_cv, hx, alpha=alpha, beta=beta, kappa=kappa, batched=True)
     pts = fp_ukf.MerweScaledSigmaPoints(4, alpha=alpha, beta=beta, kappa=kappa)
     theirs = fp_ukf.UnscentedKalmanFilter(dim_x=4, dim_z=dim_z, dt=1 / 30, hx=_single(hx), fx=_single(fx_cv),
                                           points=pts)
@@ -109,9 +109,34 @@ def test_fx_called_once_with_all_sigma_points():
         calls.append(s.shape)
         return s
 
-    f = UnscentedKalmanFilter(3, 1, fx, lambda s: s[:, :1])
+    f = UnscentedKalmanFilter(3, 1, fx, lambda s: s[:, :1], batched=True)
     f.predict(0.1)
     assert calls == [(7, 3)]
+
+
+def test_filterpy_style_per_point_models_drop_in():
+    """The class takes filterpy's own one-point fx/hx unchanged and tracks filterpy's filter."""
+    calls = []
+
+    def fx_point(x, dt):
+        calls.append(np.shape(x))
+        return _single(fx_cv)(x, dt)
+
+    ours = UnscentedKalmanFilter(4, 2, fx_point, _single(hx_polar), alpha=0.5, beta=2.0, kappa=0.0)
+    pts = fp_ukf.MerweScaledSigmaPoints(4, alpha=0.5, beta=2.0, kappa=0.0)
+    theirs = fp_ukf.UnscentedKalmanFilter(dim_x=4, dim_z=2, dt=1 / 30, hx=_single(hx_polar), fx=_single(fx_cv),
+                                          points=pts)
+    for f in (ours, theirs):
+        f.x, f.P = np.array([1000.0, 300.0, 400.0, -200.0]), np.diag([400.0, 1e4, 400.0, 1e4])
+        f.Q, f.R = np.diag([1.0, 50.0, 1.0, 50.0]), np.diag([400.0, 1e-4])
+    for k in range(15):
+        ours.predict(1 / 30)
+        theirs.predict(1 / 30)
+        z = np.array([1080.0 + 10 * k, 0.36 - 0.01 * k])
+        ours.update(z)
+        theirs.update(z)
+        assert _rel(ours.x, theirs.x) < 1e-9 and _rel(ours.P, theirs.P) < 1e-9
+    assert set(calls) == {(4,)}
 
 
 def test_symmetric_after_every_step():
@@ -141,7 +166,7 @@ def test_non_finite_measurement_is_rejected_and_counted():
 
 
 def test_failed_cholesky_is_repaired_and_counted():
-    f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1])
+    f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1], batched=True)
     f.P = np.array([[1.0, 2.0], [2.0, 1.0]])        # indefinite: eigenvalues 3 and -1
     f.Q = np.zeros((2, 2))
     f.predict(0.1)
@@ -160,7 +185,7 @@ def test_repair_psd_clips_only_bad_eigenvalues():
 
 def test_update_loses_no_definiteness_when_R_is_tiny():
     """P - K S K^T with R << P cancels; the repair keeps P positive definite."""
-    f = UnscentedKalmanFilter(2, 2, lambda s, dt: s, lambda s: s)
+    f = UnscentedKalmanFilter(2, 2, lambda s, dt: s, lambda s: s, batched=True)
     f.x, f.P, f.Q = np.zeros(2), np.diag([1e16, 1e16]), np.zeros((2, 2))
     f.update(np.array([1.0, 2.0]), R=np.diag([1e-12, 1e-12]))
     np.linalg.cholesky(f.P)
@@ -172,7 +197,7 @@ def test_update_loses_no_definiteness_when_R_is_tiny():
                           st.floats(-1e6, 1e6), st.floats(-1e6, 1e6),
                           st.sampled_from([1e-9, 1.0, 1e6])), min_size=1, max_size=25))
 def test_property_P_symmetric_positive_definite(seq):
-    f = UnscentedKalmanFilter(4, 2, fx_cv, hx_pos)
+    f = UnscentedKalmanFilter(4, 2, fx_cv, hx_pos, batched=True)
     f.Q = np.diag([1.0, 10.0, 1.0, 10.0])
     for dt, zx, zy, r in seq:
         f.predict(dt)

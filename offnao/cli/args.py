@@ -53,8 +53,9 @@ def port(text: str) -> int:
 
 
 def config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", choices=("physical", "seed"), default=None,
-                   help="parameter preset (default physical, or the TOML file's)")
+    p.add_argument("--preset", choices=("physical", "seed", "imm"), default=None,
+                   help="parameter preset (default imm: the IMM ball model and the physical goalie; or the "
+                        "TOML file's)")
     p.add_argument("--config", metavar="FILE.toml", help="[filters] and [behaviour] tables of overrides")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one parameter, e.g. filters.mode_threshold=0.01 (repeatable)")

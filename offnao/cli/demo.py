@@ -22,7 +22,7 @@ MATCH_MINUTES = 0.5
 def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     from offnao.inspect.replay_pass import replay_pass
     from offnao.sinks.rerun.rrd import write_rrd
-    rp = open_replay(log, preset("physical"))
+    rp = open_replay(log, preset())
     ann = AnnotatedWriter(out / f"{stem}.annotated.mcap", replayed_from=log.name, source_log=log)
     done = replay_pass(rp, label=f"replay {stem}", annotated=ann, keep=True)
     ann.close()

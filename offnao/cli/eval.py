@@ -7,12 +7,13 @@ import sys
 import time
 from typing import Any
 
-from offnao.cli.args import config_args, finite, positive_int
+from offnao.cli.args import config_args, finite, positive_finite, positive_int
 from offnao.errors import UserError
 from offnao.eval.experiments import ALL, public, run_experiment, table
 from offnao.eval.runner import EvalOptions
+from offnao.pipeline.config import DEFAULT_PRESET
 
-EXPERIMENTS = ("penalty", "patrol", "squat", "teamball", "modes", "filters", "all", "sweep")
+EXPERIMENTS = ("penalty", "patrol", "squat", "teamball", "modes", "filters", "match", "all", "sweep")
 
 
 def add_parser(sub) -> None:
@@ -26,6 +27,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seconds", type=finite, default=20.0, help="teamball: seconds per run (default 20)")
     p.add_argument("--logs", type=positive_int, default=6,
                    help="modes/filters: penalty shots and patrol trials simulated (each, default 6)")
+    p.add_argument("--matches", type=positive_int, default=3, help="match: simulated matches (default 3)")
+    p.add_argument("--minutes", type=positive_finite, default=1.0, help="match: minutes each (default 1)")
     p.add_argument("--chain", action="store_true",
                    help="penalty/patrol: all shots in one sim2d run (state carried over; no parallelism)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -55,10 +58,11 @@ def options(args) -> EvalOptions:
     pipeline = None
     if args.experiment != "sweep":
         pipeline = load_config(args.preset, args.config, args.overrides)
-    return EvalOptions(seed=args.seed, workers=args.workers, dask=args.dask, preset=args.preset or "physical",
+    return EvalOptions(seed=args.seed, workers=args.workers, dask=args.dask, preset=args.preset or DEFAULT_PRESET,
                        pipeline=pipeline, overrides=args.overrides, progress=True, chain=args.chain,
                        keep_logs=args.keep_logs, shots=args.shots, trials=args.trials, seconds=args.seconds,
-                       runs=args.runs, logs=args.logs)
+                       runs=args.runs, logs=args.logs, matches=args.matches,
+                       minutes=args.minutes)
 
 
 def _print_json(d: Any) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from offnao.cli.args import positive_finite, positive_int
 from offnao.errors import UserError, warn
+from offnao.pipeline.config import DEFAULT_PRESET
 
 FORMATS = ("offnao", "runswift-2025")
 
@@ -31,7 +32,8 @@ def add_parser(sub) -> None:
     p.add_argument("--variant", choices=("both", "naive", "foot_forward"), help="squat: transition")
     p.add_argument("--field", choices=("spl2011", "spl2020"),
                    help="the field (default spl2011; with --format runswift-2025 the profile's, spl2020)")
-    p.add_argument("--preset", choices=("physical", "seed", "imm"), default="physical")
+    p.add_argument("--preset", choices=("physical", "seed", "imm"), default=DEFAULT_PRESET,
+                   help=f"the pipeline our robots run (default {DEFAULT_PRESET})")
     p.add_argument("--format", choices=FORMATS, default="offnao",
                    help="offnao: one offnao log; runswift-2025: one rosbag2 bag per robot, as rUNSWift records")
     p.add_argument("--storage", choices=("sqlite3", "mcap"),

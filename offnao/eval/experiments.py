@@ -20,6 +20,7 @@ _EXPERIMENTS = {
     "teamball": ("motion", "teamball", "teamball_table"),
     "modes": ("modes", "modes", "modes_table"),
     "filters": ("filter_accuracy", "filters", "filters_table"),
+    "match": ("match", "match", "match_table"),
 }
 ALL = tuple(_EXPERIMENTS)
 

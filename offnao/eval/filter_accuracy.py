@@ -4,8 +4,8 @@ Estimators, on the same logs and the same frames: ``raw`` (each detection conver
 Cartesian; velocity = difference of consecutive detections), ``filterpy`` (filterpy 2.0's
 ``UnscentedKalmanFilter`` with the physical preset's moving model: same state, process
 model, Q, polar R, odometry and head compensation; no dual mode, no gate; a reference
-peer from the ``test`` extra, imported lazily), ``seed`` and ``physical`` (our pipeline,
-replayed with each preset). Logs: ``logs`` penalty shots and ``logs`` patrol trials.
+peer from the ``test`` extra, imported lazily), ``seed``, ``physical`` and ``imm`` (our
+pipeline, replayed with each preset). Logs: ``logs`` penalty shots and ``logs`` patrol trials.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from offnao.eval.runner import EvalOptions, trial_seed, unit_log
 from offnao.eval.series import nees2, series, thin
 from offnao.pipeline.simulate import simulate
 
-ESTIMATORS = ("raw", "filterpy", "seed", "physical")
+ESTIMATORS = ("raw", "filterpy", "seed", "physical", "imm")
 CHI2_2_95 = 5.991
 
 

@@ -4,7 +4,7 @@ Logs: ``logs`` penalty shots and ``logs`` patrol trials (one-shot/one-trial sim2
 seeds ``trial_seed(seed, k)``, driven by the physical pipeline), each simulated twice: with
 sim2d's ``vision.stance_distance_bias`` off and on (§6.1: kinematics calibrated only at the
 standing height). Every log is replayed (``replay.Replayer``) with each filter config
-(``seed``, ``physical``; user overrides applied to both) and the goalie's ball estimate is
+(``seed``, ``physical``, ``imm``; user overrides applied to each) and the goalie's ball estimate is
 compared with the truth, frame by frame. Definitions: docs/eval.md.
 """
 
@@ -27,7 +27,7 @@ REPORT = {"stationary_velocity_mm_s": 30.0, "threshold": 3.5e-3}
 def configs(opts: EvalOptions) -> dict[str, Any]:
     from offnao.pipeline.config import apply, parse_override, preset
     out = {}
-    for name in ("seed", "physical"):
+    for name in ("seed", "physical", "imm"):
         cfg = preset(name)
         for text in opts.overrides:
             cfg = apply(cfg, *parse_override(text))

@@ -17,6 +17,8 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
+from offnao.pipeline.config import DEFAULT_PRESET
+
 
 def trial_seed(seed: int, k: int) -> int:
     """The seed of trial ``k`` of a run seeded ``seed``: a 32-bit draw of
@@ -100,14 +102,16 @@ def run_units(fn: Callable[[dict], dict], specs: Sequence[dict], *, workers: int
 class EvalOptions:
     """What every experiment reads: seeds, sizes, the pipeline config, and how to run."""
 
-    def __init__(self, *, seed: int = 0, workers: int = 1, dask: Any = None, preset: str = "physical",
+    def __init__(self, *, seed: int = 0, workers: int = 1, dask: Any = None, preset: str = DEFAULT_PRESET,
                  pipeline=None, overrides: Sequence[str] = (), progress: bool = False,
                  chain: bool = False, keep_logs: Optional[str] = None, shots: int = 40,
-                 trials: int = 36, seconds: float = 20.0, runs: int = 3, logs: int = 6) -> None:
+                 trials: int = 36, seconds: float = 20.0, runs: int = 3, logs: int = 6,
+                 matches: int = 3, minutes: float = 1.0) -> None:
         self.seed, self.workers, self.dask = seed, workers, dask
         self.preset, self.pipeline, self.overrides = preset, pipeline, tuple(overrides)
         self.progress, self.chain, self.keep_logs = progress, chain, keep_logs
         self.shots, self.trials, self.seconds, self.runs, self.logs = shots, trials, seconds, runs, logs
+        self.matches, self.minutes = matches, minutes
 
     def map(self, fn: Callable[[dict], dict], specs: Sequence[dict], desc: str) -> list[dict]:
         if self.keep_logs:

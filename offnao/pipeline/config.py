@@ -17,7 +17,9 @@ from filters.config import filter_preset
 from offnao.pipeline.step import PipelineConfig
 from replay.core.errors import ConfigError
 
-PRESETS = ("physical", "seed")
+PRESETS = ("physical", "seed", "imm")
+# the default, by measurement: `offnao eval match` (docs/filters.md, "Which preset is the default")
+DEFAULT_PRESET = "imm"
 
 
 SECTIONS = ("filters", "behaviour")
@@ -99,10 +101,11 @@ def apply(cfg: PipelineConfig, key: str, value: Any) -> PipelineConfig:
     return apply_all(cfg, [(key, value)])
 
 
-def preset(name: str = "physical") -> PipelineConfig:
+def preset(name: str = DEFAULT_PRESET) -> PipelineConfig:
     if name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})")
-    return PipelineConfig(filters=filter_preset(name), behaviour=behaviour_preset(name))
+    # the imm preset changes the ball model only: its goalie is the physical one
+    return PipelineConfig(filters=filter_preset(name), behaviour=behaviour_preset("physical" if name == "imm" else name))
 
 
 def parse_override(text: str) -> tuple[str, str]:
@@ -137,7 +140,7 @@ def load_config(preset_name: Optional[str] = None, toml_path: Optional[str | Pat
     ``log_field``: the field the log was recorded on (its metadata); the goalie plays on it
     unless the TOML file or an override sets ``behaviour.field``."""
     table = _read_toml(toml_path) if toml_path is not None else {}
-    cfg = preset(preset_name or table.get("preset", "physical"))
+    cfg = preset(preset_name or table.get("preset", DEFAULT_PRESET))
     items: dict[str, Any] = {}
     if log_field is not None:
         items["behaviour.field"] = log_field

@@ -7,13 +7,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Optional, Union
 
+from offnao.pipeline.config import DEFAULT_PRESET
 from offnao.pipeline.config import preset as preset_config
 from offnao.pipeline.step import PipelineConfig, step
 from sim2d.config import SimConfig
 from sim2d.run import ScenarioResult, run_scenario
 
 
-def simulate(name: str, *, seed: int, out: Union[str, Path], preset: str = "physical",
+def simulate(name: str, *, seed: int, out: Union[str, Path], preset: str = DEFAULT_PRESET,
              field: str = "spl2011", config: Optional[PipelineConfig] = None,
              sim_config: Optional[SimConfig] = None, progress: bool = False,
              **params: Any) -> ScenarioResult:

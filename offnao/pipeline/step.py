@@ -20,7 +20,9 @@ from replay.core.tick import Tick
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    filters: FilterConfig = field(default_factory=lambda: filter_preset("physical"))
+    """The default is the ``imm`` preset (offnao.pipeline.config.DEFAULT_PRESET): the IMM ball
+    model, won on ``offnao eval match`` (docs/filters.md), with the physical goalie."""
+    filters: FilterConfig = field(default_factory=lambda: filter_preset("imm"))
     behaviour: BehaviourConfig = field(default_factory=lambda: behaviour_preset("physical"))
 
 

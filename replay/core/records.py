@@ -194,6 +194,7 @@ class BallEstimate(Record, frozen=True):
     field_x_mm: float
     field_y_mm: float
     valid: bool = True
+    mode_probability: Optional[float] = None   # P(moving), for a filter that has one (the IMM)
 
 
 class TeamBall(Record, frozen=True):
