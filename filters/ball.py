@@ -34,6 +34,7 @@ from filters.models import (  # noqa: F401 - re-exported: the models' public hom
     mode_weight,
     observation,
     odometry_transform,
+    placed_ball,
     polar_cov,
     polar_cov3,
     process_noise,
@@ -84,6 +85,7 @@ class BallState:
     moving_alt: Optional[ModeState] = None     # moving mode without the pending (unconfirmed) outlier
     pending_w: float = 0.0                     # w when that outlier arrived (switch deferred, not lost)
     roll: Optional["RollOut"] = None           # unseen_hold: where the moving ball stops if it only rolls
+    game: Optional[str] = None                 # the game state last seen (kickoff_placement)
 
 
 @dataclass(frozen=True)
@@ -310,6 +312,10 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
             if alt is not None:
                 alt, r1 = _time_update(alt, dt, dodo, dhead, extra, cfg)
                 repairs += r1
+        placed = placed_ball(tick, prev.game, cfg)
+        if placed is not None:                  # kick-off: the referee put the ball on the centre mark
+            mov, sta, alt = _init_mode(4, *placed, cfg), _init_mode(2, *placed, cfg), None
+            mode, since = "stationary", now
         if obs is not None:
             # lost and found: after a long unseen stretch the velocity is forgotten and a
             # detection outside a mode's gate re-initialises it at once
@@ -365,7 +371,8 @@ def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tupl
 
     new_state = BallState(now, odo_now, head, mov, sta, mode, since, fss, rejected, repairs,
                           prev.gated + (1 if gated else 0), gated, alt,
-                          (prev.pending_w if obs is None else w) if held else 0.0, roll)
+                          (prev.pending_w if obs is None else w) if held else 0.0, roll,
+                          tick.game.state if tick.game is not None else prev.game)
     return new_state, estimate(tick, new_state, w)
 
 

@@ -72,6 +72,11 @@ class FilterConfig:
                               "stopped_mm_s, then stops there (seed False: the report's w decays while unseen)")
     stopped_mm_s: float = param(50.0, ge=0.0, le=5000.0, cite="(ours) the speed under which the moving model's "
                                 "ball has stopped under the rolling deceleration")
+    kickoff_placement: bool = param(True, cite="(ours) when the game enters 'set' (normal phase) the ball is on the "
+                                    "centre mark (SPL rules), seen or not: both modes start there, stationary "
+                                    "(seed False)")
+    placement_sd_mm: float = param(100.0, gt=0.0, le=10000.0, cite="(ours) how far from the mark a referee "
+                                   "places the ball, added to the pose's uncertainty")
     reinit_velocity: bool = param(True, cite="(ours) a mode re-initialised by agreeing outliers starts with their "
                                   "two-point velocity, and the w rule applies at once (seed False: v = 0)")
 
@@ -168,6 +173,7 @@ def filter_preset(name: str = "physical") -> FilterConfig:
             mode_min_dwell_s=0.0,            # ... and no dwell
             unstable_sd_frac=0.0,            # (ours, as before) an unstable robot's detections are ignored
             unseen_hold=False,               # §3.2.2 w decays while unseen (the weakness the issue names)
+            kickoff_placement=False,
             reinit_velocity=False,
             # the lost-and-found gating is ours in both presets: the report gives no rule
         )

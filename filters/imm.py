@@ -48,6 +48,7 @@ from filters.models import (
     mahalanobis2,
     mode_weight,
     odometry_transform,
+    placed_ball,
     process_noise,
     tick_inputs,
 )
@@ -80,7 +81,7 @@ class ImmState:
     cand_dt: float = 0.0                                  # seconds since the last outlier
     tentative: bool = False                               # re-initialised at one detection, not yet confirmed
     game: Optional[str] = None                            # the game state last seen (a change re-places the ball)
-    replaced: bool = False                                # the game state changed since the last used detection
+    replaced: bool = False                                # the ball may have been placed since the last used detection
     unseen_s: float = 0.0                                 # seconds since a detection was used
     seen_speed_mm_s: float = 0.0                          # the moving model's speed after that detection
     rejected: int = 0
@@ -189,13 +190,21 @@ def _likelihood(y: np.ndarray, S: np.ndarray) -> tuple[float, float]:
     return m2, -0.5 * (m2 + math.log(det)) - _LOG_2PI
 
 
-def _inside(fit: tuple[float, float], cfg: FilterConfig) -> bool:
-    """The gate: within ``gate_chi2``, and more likely the ball than a false positive. The
-    false positives' density ``imm_clutter_per_m2`` is flat, the ball's is N(y; 0, S); so the
-    wider S (a ball unseen for long), the closer a detection must be: at sd 50 mm the chi-square
-    gate decides, at sd 900 mm a detection beyond ~3.3 sd is a false positive (docs/filters.md)."""
-    m2, log_n = fit
-    return m2 <= cfg.gate_chi2 and log_n >= math.log(cfg.imm_clutter_per_m2 * 1e-6)
+def _inside(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> bool:
+    """The gate: within ``gate_chi2`` of a model, and more likely the ball than a false
+    positive. The false positives' density ``imm_clutter_per_m2`` is flat; the ball's is the
+    mixture sum_j mu_j N(y_j; 0, S_j), so the wider S (a ball unseen for long) the closer a
+    detection must be (at sd 50 mm the chi-square gate decides, at sd 900 mm a detection beyond
+    ~3.5 sd is a false positive), and an improbable model with a huge S (the moving model of a
+    still ball unseen for seconds) cannot catch one (docs/filters.md)."""
+    if not any(m2 <= cfg.gate_chi2 for m2, _ in fits):
+        return False
+    logs = [math.log(max(m, 1e-300)) + ln for m, (_, ln) in zip(mu, fits)]
+    top = max(logs)
+    if not math.isfinite(top):
+        return False
+    log_ball = top + math.log(sum(math.exp(v - top) for v in logs))
+    return log_ball >= math.log(cfg.imm_clutter_per_m2 * 1e-6)
 
 
 def _carry(c: np.ndarray, cP: np.ndarray, inp, cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -216,7 +225,8 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     cand, cand_P, cand_dt, outliers = prev.cand, prev.cand_P, prev.cand_dt + inp.dt, prev.outliers
     used, tentative = False, prev.tentative
     game = tick.game.state if tick.game is not None else prev.game
-    replaced = prev.replaced or (prev.game is not None and game != prev.game)
+    # a change into a state where the referee places the ball (not the whistle to play on)
+    replaced = prev.replaced or (prev.game is not None and game != prev.game and game != "playing")
     obs = inp.obs
 
     if x is None:
@@ -237,10 +247,16 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
                 repairs += 1                              # keep the last sound state
             if cand is not None:
                 cand, cand_P = _carry(cand, cand_P, inp, cfg)
+        placed = placed_ball(tick, prev.game, cfg)
+        if placed is not None:                            # kick-off: the ball is on the centre mark
+            x, P = _init(*placed, cfg)
+            mu, outliers, cand, cand_P, tentative = (0.1, 0.9), 0, None, None, False
+            prev = replace(prev, unseen_s=0.0, seen_speed_mm_s=0.0)      # at rest on the mark
+            replaced = False                                             # and placed: nothing to find
         if obs is not None:
             z, R = obs
             fits = [_likelihood(z - x[j][:2], P[j][:2, :2] + R) for j in range(2)]
-            if any(_inside(f, cfg) for f in fits):
+            if _inside(fits, mu, cfg):
                 post_x, post_P = [], []
                 for j in range(2):
                     xn, Pn = linear_update(x[j], P[j], z, P[j][:2, :2] + R)

@@ -18,7 +18,7 @@ import numpy as np
 
 from filters.config import FilterConfig
 from replay.core import records as r
-from replay.core.geometry import polar_to_xy
+from replay.core.geometry import polar_to_xy, to_robot
 from replay.core.tick import Tick
 
 # ---------------------------------------------------------------- process models (batched over sigma points)
@@ -223,3 +223,27 @@ def mode_weight(x: np.ndarray, P: np.ndarray) -> float:
         return 0.0
     w = (d * vx * vx - 2.0 * b * vx * vy + a * vy * vy) / det
     return w if math.isfinite(w) and w > 0.0 else 0.0
+
+
+def placed_ball(tick: Tick, prev_game: Optional[str], cfg: FilterConfig) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """Kick-off (ours, ``kickoff_placement``): when the game enters "set" in a normal phase,
+    the referee has put the ball on the centre mark (SPL rules: every kick-off, after each
+    goal too). Returns (z, R) in the robot frame through ``tick.pose``, R the pose covariance
+    carried through ``to_robot`` plus ``placement_sd_mm``^2; None otherwise (no pose, no
+    change of state, another phase)."""
+    g, pose = tick.game, tick.pose
+    if not cfg.kickoff_placement or g is None or g.state != "set" or g.phase != "normal" or prev_game == "set":
+        return None
+    if pose is None:
+        return None
+    C = np.asarray(pose.cov, dtype=float)
+    th = pose.theta_rad
+    if C.shape != (3, 3) or not (np.isfinite(C).all() and math.isfinite(pose.x_mm + pose.y_mm + th)):
+        return None
+    x, y = to_robot(0.0, 0.0, pose.x_mm, pose.y_mm, th)
+    c, s = math.cos(th), math.sin(th)
+    # d(robot-frame point)/d(pose x, y) = -R(-theta); d/d(theta) = (y, -x)
+    G = np.array([[-c, -s, y], [s, -c, -x]])
+    R = G @ C @ G.T + np.eye(2) * cfg.placement_sd_mm ** 2
+    return np.array([x, y]), 0.5 * (R + R.T)
+

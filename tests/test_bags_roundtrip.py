@@ -248,12 +248,13 @@ def agreement(run: Run, storage: str) -> dict[str, float]:
 
 # thresholds (docs/bags-roundtrip.md, "Thresholds"): each well under the value measured with these seeds
 LIMITS = {
-    # measured: decisions, robot-frame and field-frame ball (<= 10 mm and <= 100 mm), team ball: all 100 %
+    # measured: decisions 99.8 %, robot-frame and field-frame ball (<= 10 mm and <= 100 mm), team ball: 100 %
     "penalty": {"decisions": 0.99, "ball10": 0.99, "ball100": 0.99, "field10": 0.99, "field100": 0.99,
                 "team500": 0.95},
-    # measured: decisions 100 %, robot- and field-frame ball 100 % (<= 10 mm), team ball <= 500 mm 93.9 % and
-    # <= 2 m 100 % (no pose covariance, saturated team confidences)
-    "match": {"decisions": 0.98, "ball10": 0.99, "ball100": 0.99, "field10": 0.99, "field100": 0.99,
+    # measured: decisions 100 %, robot- and field-frame ball 99.0 % <= 10 mm (the kick-off placement's
+    # uncertainty is the pose covariance, which the format loses) and 99.9 % <= 100 mm, team ball
+    # <= 500 mm 99.4 % and <= 2 m 100 % (no pose covariance, saturated team confidences)
+    "match": {"decisions": 0.98, "ball10": 0.97, "ball100": 0.99, "field10": 0.97, "field100": 0.99,
               "team500": 0.85, "team2000": 0.97},
 }
 

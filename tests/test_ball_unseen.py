@@ -150,3 +150,36 @@ def test_still_ball_seen_throughout_is_never_moving(preset):
         truth = np.tile([1000.0 + 400 * seed, -200.0 * seed, 0.0, 0.0], (90, 1))
         outs = run(ticks_of(truth, lambda i: True, seed=seed), preset)
         assert all(e.mode == "stationary" for e in outs)
+
+
+def _with(t, pose=None, game=None):
+    return Tick(robot=t.robot, frame=t.frame, time_ns=t.time_ns, vision=t.vision, pose=pose,
+                game=r.GameState(state=game) if game else None)
+
+
+@pytest.mark.parametrize("preset", OURS)
+def test_kick_off_puts_the_ball_on_the_centre_mark(preset):
+    """After a goal the game enters "set": the referee has put the ball on the centre mark,
+    so the estimate is there (through the pose) although the robot has not seen it since."""
+    cov = [[400.0, 0.0, 0.0], [0.0, 400.0, 0.0], [0.0, 0.0, 0.0004]]
+    pose = r.RobotPose(x_mm=-2900.0, y_mm=300.0, theta_rad=0.3, cov=cov)
+    rolling = roll(1500.0, 200.0, 1500.0, 0.0, 30)                  # the ball rolls into their goal
+    ticks = [_with(t, pose, "playing") for t in ticks_of(rolling, lambda i: i < 20)]
+    ticks += [_with(t, pose, "set") for t in ticks_of(np.zeros((10, 4)), lambda i: False, start=30)]
+    outs = run(ticks, preset)
+    mark = (math.cos(-0.3) * 2900.0 - math.sin(-0.3) * -300.0, math.sin(-0.3) * 2900.0 + math.cos(-0.3) * -300.0)
+    e = outs[30]
+    assert e.mode == "stationary" and not e.seen
+    assert math.hypot(e.x_mm - mark[0], e.y_mm - mark[1]) < 1e-6
+    assert math.hypot(e.field_x_mm, e.field_y_mm) < 1e-6
+    assert e.cov[0][0] > PLACEMENT_SD ** 2                             # the pose's and the placement's doubt
+    # in playing, a lone far detection (a false positive) does not move it off the mark
+    fp = ticks_of(np.array([[600.0, -900.0, 0.0, 0.0]]), lambda i: True, start=40)[0]
+    later = run(ticks + [_with(fp, pose, "playing")], preset)[-1]
+    assert math.hypot(later.x_mm - mark[0], later.y_mm - mark[1]) < 50.0
+    # the report's filter knows nothing of kick-offs
+    seed = run(ticks, "seed")[30]
+    assert math.hypot(seed.x_mm - mark[0], seed.y_mm - mark[1]) > 1000.0
+
+
+PLACEMENT_SD = filter_preset("physical").placement_sd_mm

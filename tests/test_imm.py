@@ -180,3 +180,21 @@ def test_property_covariances_stay_symmetric_positive_definite(steps):
                 assert np.array_equal(P, P.T)
                 np.linalg.cholesky(P)
             assert math.isclose(sum(s.mu), 1.0, rel_tol=1e-12)
+
+
+def test_an_improbable_wide_model_cannot_catch_a_false_positive():
+    """A still ball unseen for 3 s: the moving model (probability ~5 %) has grown wider than
+    the stationary one. The gate weighs the models by their probability, so a detection
+    1.1 m to the side is an outlier, where the moving model alone would have taken it as a
+    ball that rolled there."""
+    ticks = [tick(i, 2000.0, 0.0) for i in range(30)] + [tick(i) for i in range(30, 120)]
+    ticks += [tick(120, 2000.0, 0.56)]
+    outs = run(ticks)
+    s = outs[119][0]
+    assert s.mu[imm.MOVING] < 0.1 and s.P[imm.MOVING][0, 0] > 1.5 * s.P[imm.STATIONARY][0, 0]
+    assert not outs[120][1].seen and outs[120][0].outliers == 1
+    z, R = observation(ticks[120].vision, 0.0, IMM)
+    fits = [imm._likelihood(z - s.x[j][:2], s.P[j][:2, :2] + R) for j in range(2)]
+    assert fits[imm.MOVING][0] <= IMM.gate_chi2                      # inside the moving model's chi-square gate
+    assert imm._inside(fits, (1.0, 0.0), IMM)                         # the moving model alone would take it
+    assert not imm._inside(fits, (0.0, 1.0), IMM)

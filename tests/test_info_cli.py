@@ -303,6 +303,16 @@ def test_truncated_and_good_subprocess(tmp_path):
     assert sum("recovered" in x for x in (res.stdout + res.stderr).splitlines()) == 1
 
 
-def test_usage_error_is_exit_2(capsys):
-    assert main(["info"]) == 2
-    assert "usage:" in capsys.readouterr().err
+@pytest.mark.parametrize("argv,says", [
+    (["info"], "info: the following arguments are required: log"),
+    (["bogus"], "invalid choice: 'bogus'"),
+    (["replay", "x.mcap", "--port", "0"], "replay: argument --port: must be 1 to 65535"),
+    (["eval", "match", "--matches", "0"], "eval: argument --matches: must be at least 1"),
+])
+def test_usage_error_is_one_line_and_exit_2(capsys, argv, says):
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    lines = cap.err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("offnao: error: ") and says in lines[0], cap.err
+    assert "--help" in lines[0]

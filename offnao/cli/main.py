@@ -21,11 +21,20 @@ from replay.core.errors import ConfigError, LogError
 COMMANDS = (info, bag_import, sim, replay, step, eval_cmd, demo)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A mistake on the command line is one line on stderr (and exit 2), as every other
+    mistake is: the usage block is for ``--help``."""
+
+    def error(self, message: str):  # type: ignore[override]
+        command = self.prog.removeprefix("offnao").strip()
+        self.exit(2, error_line(f"{command}: {message}" if command else message) + f" (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="offnao", description=(
+    ap = OneLineParser(prog="offnao", description=(
         "Replay robot-soccer logs: re-run the ball model and the goalie frame by frame, "
         "explain every decision, render and export."))
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for cmd in COMMANDS:
         cmd.add_parser(sub)
     return ap

@@ -10,14 +10,14 @@ frame) and ``filterpy`` (filterpy's UKF with the physical moving model, no modes
 Definitions (docs/eval.md, "match"):
 
 * **position error** at ticks with a detection (the detection's frame): per true-speed class,
-  still (< 50 mm/s), slow (50-500), fast (> 500); RMSE and p50 / p90 / p99.
+  still (< 50 mm/s), slow (50 to < 500), fast (>= 500); RMSE and p50 / p90 / p99.
 * **mode accuracy**: at ticks with a detection (as the position error), "moving" iff the true
   speed > 100 mm/s, ticks with a true speed within 50 mm/s of that line excluded; **moving
   recall**: the share of those ticks with a true speed > 300 mm/s called moving. Both are also
   given over every tick (``*_all_ticks_pct``), where a ball kicked while a robot does not see
   it cannot be known to move.
 * **kick detection delay**: for each kick (the true speed rises above 300 mm/s after at least
-  0.5 s under 50 mm/s) that the robot sees within 100 ms of it, the time until its estimate
+  0.5 s under 50 mm/s) that the robot sees within 100 ms after it, the time until its estimate
   says moving (missed if not within 1 s); median and p90.
 * **still-ball velocity**: |v| of the reported estimate, and of the moving mode, over ticks
   where the true ball has been still for 0.5 s and was seen in the last 5 frames; p95.
@@ -136,7 +136,7 @@ def _per_robot(r: dict[str, np.ndarray]) -> dict[str, Any]:
     delays, missed, unseen = [], 0, 0
     for i in onsets:
         t0 = r["t"][i]
-        near = np.abs(r["t"] - t0) <= KICK_SEEN_S
+        near = (r["t"] >= t0) & (r["t"] - t0 <= KICK_SEEN_S)      # seen after the kick, within 100 ms
         if not (near & seen).any():
             unseen += 1
             continue
@@ -218,6 +218,9 @@ def targets(d: dict[str, Any]) -> dict[str, bool]:
 
 
 def match(opts: EvalOptions) -> dict[str, Any]:
+    if opts.matches < 1 or not (opts.minutes > 0 and math.isfinite(opts.minutes)):
+        raise ValueError(f"eval match needs at least one match of a positive length "
+                         f"(matches {opts.matches}, minutes {opts.minutes})")
     cfgs = configs(opts)
     specs = [{"seed": trial_seed(opts.seed, k), "index": k, "minutes": opts.minutes, "configs": cfgs,
               "filterpy": True} for k in range(opts.matches)]
