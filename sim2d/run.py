@@ -35,6 +35,7 @@ class ScenarioResult:
     wall_seconds: float = 0.0
     messages: int = 0
     interrupted: bool = False
+    signum: int = 0                     # the signal that interrupted it (2 SIGINT, 15 SIGTERM)
     preset: str = "physical"
     field: str = "spl2011"
 
@@ -83,11 +84,13 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     mod = SCENARIOS[name]
     trials: list[dict] = []
     interrupted = False
+    signum = 0
     t0 = time.perf_counter()
     try:
         trials = mod.stage(sim, progress=bar.update if bar is not None else None, **p)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:             # SIGINT, or SIGTERM/SIGHUP unwound the same way
         interrupted = True
+        signum = int(getattr(e, "signum", 2))
     finally:
         rec.close()
         if bar is not None:
@@ -96,4 +99,4 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     return ScenarioResult(name=name, seed=seed, params=p, log=str(out), trials=trials,
                           summary=mod.summarise(trials) if trials else {}, frames=sim.frame,
                           sim_seconds=sim.frame / 30.0, wall_seconds=wall, messages=rec.messages,
-                          interrupted=interrupted, preset=preset, field=field)
+                          interrupted=interrupted, signum=signum, preset=preset, field=field)

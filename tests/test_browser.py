@@ -81,7 +81,7 @@ def _prerequisites() -> str:
 
 
 def _offnao(*args: str) -> list[str]:
-    return [sys.executable, "-m", "offnao.cli", *args]
+    return [sys.executable, "-m", "offnao", *args]
 
 
 def _free_port() -> int:

@@ -102,7 +102,7 @@ HANDFUL = [next(p for p in FILES if p.parent.name == d)
 def test_info_json_subprocess(path):
     n = len(expected(path)["messages"])
     exe = Path(sys.executable).with_name("offnao")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "offnao.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "offnao"]
     out = subprocess.run(cmd + ["info", str(path), "--json"], capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 0, out.stderr

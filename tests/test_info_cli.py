@@ -275,7 +275,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, kind, as_json):
 
 def _cli(*args, timeout=60):
     exe = Path(sys.executable).with_name("offnao")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "offnao.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "offnao"]
     return subprocess.run(cmd + list(args), capture_output=True, text=True, timeout=timeout,
                           env={**os.environ, "PYTHONWARNINGS": "ignore"})
 

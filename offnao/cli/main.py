@@ -2,13 +2,18 @@
 each with ``add_parser(sub)`` and ``run(args) -> int``; this module parses and maps errors
 to exit codes.
 
-Exit status: 0 success (warnings go to stderr, one line each), 1 a ``--check`` mismatch,
-2 a user's mistake or unreadable input (one line naming the file and the problem).
+Exit status: 0 success (warnings go to stderr, one line each), 1 a ``--check`` mismatch
+(and nothing else), 2 a user's mistake, unreadable input or an output that cannot be written
+(one line naming the file and the problem), 3 an internal error (a bug in offnao: one line and
+a hint to report it), 130 / 143 interrupted by SIGINT / SIGTERM (every output left as it was).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
+import os
+import signal
 import sys
 from typing import Optional, Sequence
 
@@ -30,35 +35,94 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, error_line(f"{command}: {message}" if command else message) + f" (see {self.prog} --help)\n")
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("offnao")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="offnao", description=(
         "Replay robot-soccer logs: re-run the ball model and the goalie frame by frame, "
         "explain every decision, render and export."))
+    ap.add_argument("--version", action="version", version=f"offnao {_version()}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for cmd in COMMANDS:
         cmd.add_parser(sub)
     return ap
 
 
+EXIT_OK, EXIT_MISMATCH, EXIT_USER, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP), raised where the program is so that every ``finally`` and every
+    atomic writer's abort runs, as for Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, _frame) -> None:
+    raise Terminated(signum)
+
+
+def install_signal_handlers() -> None:
+    """SIGTERM and SIGHUP unwind like SIGINT (the main thread only: a library's thread keeps
+    the default)."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            signal.signal(sig, _terminate)
+        except (ValueError, OSError):          # not the main thread, or not this platform
+            pass
+
+
+def _os_error_line(e: OSError) -> str:
+    where = e.filename or "output"
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        why = "no space left on the device"
+    elif e.errno == errno.EFBIG:
+        why = "file too large (a file-size limit)"
+    else:
+        why = e.strerror or str(e)
+    return error_line(f"{where}: {why}")
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    install_signal_handlers()
     try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as e:  # --help (0) or a bad option (2): argparse has said why
-        return e.code if isinstance(e.code, int) else 2
-    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as e:  # --help (0) or a bad option (2): the parser has said why
+            return e.code if isinstance(e.code, int) else EXIT_USER
         return args.run(args)
     except (LogError, ConfigError, UserError) as e:
         print(error_line(e), file=sys.stderr)
-        return 2
+        return EXIT_USER
+    except Terminated:
+        print("offnao: terminated", file=sys.stderr)
+        return EXIT_SIGTERM
     except KeyboardInterrupt:
         print("offnao: interrupted", file=sys.stderr)
-        return 130
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, FileExistsError) as e:
-        where = e.filename or "output"
-        print(error_line(f"{where}: {e.strerror or e}"), file=sys.stderr)
-        return 2
-    except BrokenPipeError:
-        return 0
+        return EXIT_SIGINT
+    except BrokenPipeError:                     # the reader of a pipe went away: nothing to say
+        return EXIT_OK
+    except OSError as e:                        # an output that cannot be written, an input that cannot be read
+        print(_os_error_line(e), file=sys.stderr)
+        return EXIT_USER
+    except RecursionError:
+        print(error_line("input nested too deeply to process"), file=sys.stderr)
+        return EXIT_USER
+    except Exception as e:                      # a bug in offnao: never a traceback, never exit 1
+        if os.environ.get("OFFNAO_DEBUG"):      # a developer asked for the traceback
+            raise
+        print(error_line(f"internal error: {type(e).__name__}: {e} (this is a bug in offnao; please report "
+                         f"it with the command line and the log)"), file=sys.stderr)
+        return EXIT_INTERNAL
     finally:
         cleanup_imported()
 

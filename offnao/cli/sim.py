@@ -85,5 +85,5 @@ def run(args) -> int:
             tmp.cleanup()
     if result.interrupted:
         print(f"offnao: interrupted; {args.out} holds everything simulated before it", file=sys.stderr)
-        return 130
+        return 128 + (result.signum or 2)
     return 0
