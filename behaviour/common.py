@@ -147,14 +147,14 @@ def apply_dwell(cfg: BehaviourConfig, m: GoalieMemory, action: str, now: int) ->
 def decision(tick: Tick, state: str, action: str, reason: str, head: HeadCommand, *,
              walk: Optional[WalkCommand] = None, target: Optional[tuple[float, float, float]] = None,
              region: Optional[str] = None, intercept: Optional[Intercept] = None, confirm: int = 0,
-             kick: Optional[str] = None) -> GoalieDecision:
+             kick: Optional[str] = None, why_not: str = "") -> GoalieDecision:
     tx = ty = tt = None
     if target is not None:
         tx, ty, tt = (float(t) for t in target)
     return GoalieDecision(frame=tick.frame, state=state, action=action, reason=reason, head=head,
                           walk=walk, target_x_mm=tx, target_y_mm=ty, target_theta_rad=tt,
                           region=region, **_intercept_fields(intercept),
-                          confirm_frames=int(confirm), kick=kick)
+                          confirm_frames=int(confirm), kick=kick, why_not=why_not)
 
 
 def _intercept_fields(ic: Optional[Intercept]) -> dict[str, Optional[float]]:

@@ -39,6 +39,7 @@ from behaviour.localise import localise_trigger
 from behaviour.penalty import penalty_step
 from behaviour.regions import ball_heading_deg, between_posts, classify_region, in_box, region_target
 from behaviour.striker import striker_step
+from behaviour.whynot import BlockRule, why_not
 from replay.core.geometry import rotate, wrap
 from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
 from replay.core.tick import Tick
@@ -68,12 +69,13 @@ def goalie_step(memory: Optional[GoalieMemory], tick: Tick, ball: BallEstimate, 
 
 
 class _Step:
-    __slots__ = ("m", "tick", "v", "cfg", "upd", "head", "now", "_poi", "note")
+    __slots__ = ("m", "tick", "v", "cfg", "upd", "head", "now", "_poi", "note", "why_not")
 
     def __init__(self, m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig, upd: dict[str, Any]):
         self.m, self.tick, self.v, self.cfg, self.upd, self.now = m, tick, v, cfg, upd, v.now
         self._poi: Optional[Intercept] = None
         self.note = ""                          # an event of this tick the decision must mention
+        self.why_not = ""                       # set where the block rule is considered
         if v.source is not None:
             self.head = track_head(cfg, v, upd["camera"])
         else:
@@ -84,6 +86,7 @@ class _Step:
         action, extra, posture, since = apply_dwell(self.cfg, self.m, action, self.now)
         mem = replace(self.m, state=state, posture=posture, posture_since_ns=since, **self.upd)
         note = f"; {self.note}" if self.note else ""
+        kw.setdefault("why_not", self.why_not)
         return mem, decision(self.tick, state, action, reason + extra + note, head or self.head, **kw)
 
     def _reset_block(self) -> None:
@@ -156,6 +159,7 @@ class _Step:
     def intercept(self) -> Confirmed:
         v, cfg, m = self.v, self.cfg, self.m
         self._poi = None
+        ic: Optional[Intercept] = None
         if v.source != "own":
             c = Confirmed(None, None, 0, "no own ball: no intercept")
         elif not v.dist < cfg.defend_distance_mm:
@@ -171,6 +175,10 @@ class _Step:
             c = confirm_block(ic, m.confirm_action, m.confirm_count, cfg.confirm_frames,
                               cfg.dive_distance_mm, cfg.squat_distance_mm)
         self.upd.update(confirm_action=c.action, confirm_count=c.count)
+        rule = BlockRule(cfg.confirm_frames, cfg.dive_distance_mm, cfg.squat_distance_mm, cfg.defend_distance_mm,
+                         cfg.min_approach_speed_mm_s)
+        self.why_not = why_not(cfg, rule, own=v.source == "own", frames_unseen=v.frames_unseen, distance_mm=v.dist,
+                               moving=v.moving, ball_y_mm=v.ry if v.source else 0.0, ic=ic, c=c)
         return c
 
     def attack(self) -> Optional[tuple[GoalieMemory, GoalieDecision]]:

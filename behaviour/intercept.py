@@ -36,6 +36,8 @@ class Intercept:
     reason: str
     frame: str = "robot"         # which frame poi_y_mm is in: "robot" or "field"
     line_x_mm: float = 0.0       # the line crossed: robot x = 0, or the goal line's field x
+    approach_mm_s: float = 0.0   # how fast the ball comes towards the line (the approach check)
+    side_y_mm: Optional[float] = None   # the robot-frame y that chose the block side (None: no block side)
 
 
 def choose_block(cfg: BehaviourConfig, poi: float, label: str, half_width: float) -> tuple[Optional[str], str]:
@@ -60,10 +62,10 @@ def intercept_robot(cfg: BehaviourConfig, x: float, y: float, vx: float, vy: flo
             why = f"approach speed {-vx:.0f} mm/s <= {min_speed:g} mm/s: not coming"
         else:
             why = f"x_new {x_new:.0f} mm >= x {x:.0f} mm: ball not coming"
-        return Intercept(None, None, dist, why)
+        return Intercept(None, None, dist, why, approach_mm_s=-vx)
     poi = y - x * vy / vx   # = -b/m of §4.1.4; vx != 0 here (x_new < x)
     action, why = choose_block(cfg, poi, "POI_y", cfg.block_half_width_mm)
-    return Intercept(action, poi, dist, why)
+    return Intercept(action, poi, dist, why, approach_mm_s=-vx, side_y_mm=poi)
 
 
 def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
@@ -76,7 +78,7 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     x_new, y_new = x_abs + fvx * t, y_abs + fvy * t
     if not x_new < x_abs or not (x_abs - x_new) > min_speed * t:
         return Intercept(None, None, dist, f"field x_new {x_new:.0f} mm >= x_abs {x_abs:.0f} mm: ball not coming",
-                         "field", cfg.goal_line_x_mm)
+                         "field", cfg.goal_line_x_mm, approach_mm_s=-fvx)
     a = y_new - y_abs
     b = x_abs - x_new                      # > 0 here
     c = a * x_abs + b * y_abs
@@ -84,11 +86,11 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
     if not abs(poi) < cfg.field_post_y_mm:
         return Intercept(None, poi, dist,
                          f"|field POI_y| {abs(poi):.0f} mm >= {cfg.field_post_y_mm:g} mm: no block",
-                         "field", cfg.goal_line_x_mm)
+                         "field", cfg.goal_line_x_mm, approach_mm_s=-fvx)
     _, side_y = to_robot(cfg.goal_line_x_mm, poi, rx, ry, rtheta)
     action, why = choose_block(cfg, side_y, "POI robot y", math.inf)
     return Intercept(action, poi, dist, f"|field POI_y| {abs(poi):.0f} mm < {cfg.field_post_y_mm:g} mm, {why}",
-                     "field", cfg.goal_line_x_mm)
+                     "field", cfg.goal_line_x_mm, approach_mm_s=-fvx, side_y_mm=side_y)
 
 
 @dataclass(frozen=True, slots=True)

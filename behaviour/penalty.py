@@ -4,11 +4,12 @@ rule, and after the block never move again (the decision keeps the block action)
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import Any, Optional
 
 from behaviour.common import NOT_READY, GoalieMemory, View, apply_dwell, decision, track_head
 from behaviour.config import BehaviourConfig
-from behaviour.intercept import confirm_block, intercept_field, intercept_robot
+from behaviour.intercept import Confirmed, Intercept, confirm_block, intercept_field, intercept_robot
+from behaviour.whynot import BlockRule, why_not
 from replay.core.records import GoalieDecision, HeadCommand
 from replay.core.tick import Tick
 
@@ -17,6 +18,13 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
                  upd: dict[str, Any]) -> tuple[GoalieMemory, GoalieDecision]:
     now = v.now
     upd["camera"] = "bottom"
+
+    rule = BlockRule(cfg.penalty_confirm_frames, cfg.penalty_dive_distance_mm, cfg.penalty_squat_distance_mm, None,
+                     max(cfg.min_approach_speed_mm_s, cfg.penalty_min_speed_mm_s))
+
+    def explain(ic: Optional[Intercept] = None, c: Optional[Confirmed] = None) -> str:
+        return why_not(cfg, rule, own=own, frames_unseen=v.frames_unseen, distance_mm=v.dist, moving=v.moving,
+                       ball_y_mm=v.ry if v.source else 0.0, ic=ic, c=c)
 
     def out(action: str, reason: str, head: HeadCommand, **kw: Any) -> tuple[GoalieMemory, GoalieDecision]:
         action, extra, posture, since = apply_dwell(cfg, m, action, now)
@@ -50,12 +58,12 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
     if not own:
         upd.update(confirm_action=None, confirm_count=0)
         return out("sit", f"penalty: ball not seen ({v.frames_unseen} frames): bottom-camera scan, "
-                   f"pitch {cfg.penalty_scan_pitch_rad:g} rad; stay at the placed spot", head)
+                   f"pitch {cfg.penalty_scan_pitch_rad:g} rad; stay at the placed spot", head, why_not=explain())
     if not (v.moving or not cfg.intercept_requires_moving):
         upd.update(confirm_action=None, confirm_count=0)
         return out("sit", f"penalty: ball stationary at {v.dist:.0f} mm: stay at the placed spot, sit and "
-                   "watch (bottom camera)", head)
-    min_speed = max(cfg.min_approach_speed_mm_s, cfg.penalty_min_speed_mm_s)
+                   "watch (bottom camera)", head, why_not=explain())
+    min_speed = rule.min_speed_mm_s
     if cfg.intercept_frame == "field":
         ic = intercept_field(cfg, v.px, v.py, v.pth, v.rx, v.ry, v.vx, v.vy, min_speed)
     else:
@@ -67,4 +75,4 @@ def penalty_step(m: GoalieMemory, tick: Tick, v: View, cfg: BehaviourConfig,
         upd.update(penalty_block=c.fire, penalty_block_ns=now)
         return out(c.fire, f"penalty: {c.text}", head, intercept=ic, confirm=c.count)
     return out("sit", f"penalty: stay at the placed spot, sit; {c.text}", head,
-               intercept=ic, confirm=c.count)
+               intercept=ic, confirm=c.count, why_not=explain(ic, c))

@@ -118,6 +118,7 @@ def namespace(res: TickResult, prev: Optional[TickResult] = None) -> dict[str, A
         "game": res.tick.game, "decision": d,
         "state": d.state if d else None, "action": d.action if d else None,
         "reason": d.reason if d else None, "region": d.region if d else None,
+        "why_not": d.why_not if d else None,
         "truth": res.truth_ball,
     }
     ns["prev"] = SimpleNamespace(**{k: v for k, v in namespace(prev).items() if k != "prev"}) if prev else None

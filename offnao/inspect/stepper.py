@@ -146,6 +146,8 @@ class Stepper:
                      f"contributors={tb.contributors}")
         if res.outputs.decision:
             parts.append(f"decision: {enc.encode(res.outputs.decision).decode()}")
+            if res.outputs.decision.why_not:
+                parts.append(f"why not: {res.outputs.decision.why_not}")
         if res.logged_decision and res.logged_decision != res.outputs.decision:
             parts.append(f"logged decision: {enc.encode(res.logged_decision).decode()}")
         if res.truth_ball:

@@ -241,6 +241,9 @@ class GoalieDecision(Record, frozen=True):
     field_intercept_y_mm: Optional[float] = None
     confirm_frames: int = 0
     kick: Optional[str] = None
+    # for the nearest block that did not happen, each condition of §4.1.4 with ✓/✗ (ours;
+    # behaviour/whynot.py); "" when a block was taken or none was considered
+    why_not: str = ""
 
 
 INPUT_TYPES: tuple[type[Record], ...] = (
