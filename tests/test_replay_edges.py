@@ -18,7 +18,7 @@ from replay.core import records as r
 from replay.core import topics as tp
 from replay.io.reader import LogReader
 from replay.io.writer import LogWriter
-from replay.loop.compare import check, first_difference
+from replay.loop.compare import check, first_difference, same_encoding
 from replay.loop.held import MAX_HELD_PACKETS
 
 from minilog import export_annotated, topic_counts, write_minilog
@@ -43,6 +43,34 @@ def test_comparison_is_bit_for_bit():
     a = r.TeamBall(frame=1, x_mm=0.0, y_mm=1.0, var_mm2=2.0, contributors=[1])
     b = msgspec.structs.replace(a, x_mm=-0.0)
     assert first_difference(a, b)[0] == "x_mm"
+
+
+def test_the_fast_byte_comparison_keeps_bit_for_bit_semantics():
+    a = r.TeamBall(frame=1, x_mm=0.0, y_mm=1.0, var_mm2=2.0, contributors=[1])
+    assert same_encoding(a, msgspec.structs.replace(a))
+    assert not same_encoding(a, msgspec.structs.replace(a, x_mm=-0.0))          # -0.0 is not 0.0
+    assert not same_encoding(a, msgspec.structs.replace(a, y_mm=1.0 + 2.0 ** -52))  # one ulp
+    assert not same_encoding(a, msgspec.structs.replace(a, contributors=[1, 2]))
+    # a NaN is logged as null: the log cannot tell a recomputed NaN from the logged one
+    d = r.GoalieDecision(frame=1, state="s", action="sit", reason="r", head=r.HeadCommand(mode="scan"),
+                         target_x_mm=None)
+    assert same_encoding(d, msgspec.structs.replace(d, target_x_mm=float("nan")))
+
+
+def test_check_counts_a_one_ulp_difference_and_names_its_field(tmp_path, minilog):
+    """The byte test must not swallow a difference the field walk would report."""
+    changed = tmp_path / "ulp.mcap"
+    with LogWriter(changed) as w:
+        done = False
+        for m in LogReader(minilog):
+            if m.status != "ok":
+                continue
+            rec = m.record
+            if not done and isinstance(rec, r.TeamBall):
+                rec, done = msgspec.structs.replace(rec, var_mm2=rec.var_mm2 * (1.0 + 2.0 ** -52)), True
+            w.write(m.topic, rec, m.log_time_ns)
+    rep = check(Replayer(changed))
+    assert rep.mismatches == 1 and rep.first.field == "var_mm2" and rep.first.topic == "team_ball"
 
 
 def test_check_with_nothing_logged_says_so_and_fails(tmp_path, minilog):

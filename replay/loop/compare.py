@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Iterator, Optional
 
+import msgspec
+
 from replay.core.outputs import OUTPUT_PAIRS as PAIRS
 from replay.core.outputs import TickResult, first_difference
 
@@ -59,6 +61,21 @@ class CheckReport:
                 f"first {self.first.line()}")
 
 
+_ENCODE = msgspec.json.Encoder().encode
+
+
+def same_encoding(logged: Any, ours: Any) -> bool:
+    """Whether a recomputed record would be logged as exactly the bytes the logged one was:
+    the fast test (one C call per record); `first_difference` walks the fields only when it
+    fails. Finite floats encode in their shortest round-trip form, so equal bytes mean equal
+    bits (-0.0 and 0.0 differ); NaN and infinities are all logged as ``null``, so a value the
+    log cannot tell apart is not a mismatch."""
+    try:
+        return type(logged) is type(ours) and _ENCODE(logged) == _ENCODE(ours)
+    except (TypeError, ValueError, OverflowError):      # a value JSON cannot hold: walk the fields
+        return False
+
+
 def check(results: Iterable[TickResult]) -> CheckReport:
     rep = CheckReport()
     for res in results:
@@ -71,6 +88,8 @@ def check(results: Iterable[TickResult]) -> CheckReport:
                     rep.missing_logged[topic] += 1
                 continue
             rep.compared[topic] += 1
+            if same_encoding(logged, ours):
+                continue
             d = first_difference(logged, ours)
             if d:
                 rep.mismatches += 1
