@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import msgspec
 import pytest
 
 from offnao.pipeline import open_replay as Replayer
@@ -153,3 +154,31 @@ def test_summary_reports_covariance_health(minilog):
     cov = s.to_dict()["covariance"]
     assert cov["not_positive"] == 0 and cov["min_eigenvalue_mm2"] > 0 and cov["min_team_var_mm2"] > 0
     assert "covariances positive definite on every tick" in s.line()
+
+
+def test_summary_finds_the_one_non_positive_covariance_across_batches(minilog, monkeypatch):
+    """The eigenvalue check runs in batches: a bad matrix in any batch, and the smallest
+    eigenvalue of all of them, must be found (here diag(5, 3, 2, 1) has 1, [[1, 2], [2, 1]] has -1)."""
+    import dataclasses
+
+    from offnao.inspect.summary import ReplaySummary
+
+    monkeypatch.setattr(ReplaySummary, "_BATCH", 3)
+    results = [res for res in replay_file(minilog) if res.outputs.ball.valid][:10]
+    assert len(results) == 10
+
+    def with_covs(res, mov, sta):
+        b = res.outputs.ball
+        ball = msgspec.structs.replace(b, moving=msgspec.structs.replace(b.moving, cov=mov),
+                                       stationary=msgspec.structs.replace(b.stationary, cov=sta))
+        return dataclasses.replace(res, outputs=dataclasses.replace(res.outputs, ball=ball))
+
+    good = [[5.0, 0, 0, 0], [0, 3.0, 0, 0], [0, 0, 2.0, 0], [0, 0, 0, 1.0]]
+    s = ReplaySummary()
+    for i, res in enumerate(results):
+        sta = [[1.0, 2.0], [2.0, 1.0]] if i == 9 else [[4.0, 0.0], [0.0, 4.0]]
+        s.add(with_covs(res, good, sta))
+    cov = s.to_dict()["covariance"]
+    assert cov["not_positive"] == 1
+    assert cov["min_eigenvalue_mm2"] == pytest.approx(-1.0)
+    assert "1 ticks with a non-positive variance" in s.line()

@@ -43,6 +43,19 @@ class ReplaySummary:
     min_team_var: float = math.inf
     not_positive: int = 0
     _last: dict[int, tuple[str, str]] = field(default_factory=dict)
+    _covs: list = field(default_factory=list)      # (moving, stationary) covariances not yet checked
+
+    _BATCH = 4096   # eigenvalues in batches: one LAPACK call per 4096 ticks, not two per tick
+
+    def _flush(self) -> None:
+        if not self._covs:
+            return
+        mov = np.asarray([c[0] for c in self._covs], dtype=float)
+        sta = np.asarray([c[1] for c in self._covs], dtype=float)
+        self._covs.clear()
+        e = np.minimum(_smallest_eigenvalues(mov), _smallest_eigenvalues(sta))
+        self.min_eig = min(self.min_eig, float(e.min()))
+        self.not_positive += int(np.count_nonzero(~(e > 0.0)))
 
     def add(self, res: TickResult) -> None:
         self.ticks += 1
@@ -50,10 +63,9 @@ class ReplaySummary:
         ball = res.outputs.ball
         if ball.valid:
             self.modes[ball.mode] += 1
-            e = min(float(np.linalg.eigvalsh(np.asarray(ball.moving.cov))[0]),
-                    float(np.linalg.eigvalsh(np.asarray(ball.stationary.cov))[0]))
-            self.min_eig = min(self.min_eig, e)
-            self.not_positive += e <= 0.0
+            self._covs.append((ball.moving.cov, ball.stationary.cov))
+            if len(self._covs) >= self._BATCH:
+                self._flush()
         tb = res.outputs.team_ball
         if tb.valid:
             self.min_team_var = min(self.min_team_var, tb.var_mm2)
@@ -76,6 +88,7 @@ class ReplaySummary:
         return math.sqrt(self.sq_err_mm2 / self.err_n) if self.err_n else None
 
     def to_dict(self) -> dict:
+        self._flush()
         return {"ticks": self.ticks, "robots": sorted(self.robots), "actions": dict(self.actions),
                 "states": dict(self.states), "decision_changes": self.decision_changes,
                 "modes": dict(self.modes), "ball_rmse_mm": self.rmse_mm,
@@ -84,6 +97,7 @@ class ReplaySummary:
                                "not_positive": self.not_positive}}
 
     def line(self) -> str:
+        self._flush()
         rmse = (f", ball RMSE {self.rmse_mm:.0f} mm vs truth (robot frame, over {self.err_n} ticks with "
                 f"the ball seen in the last {RECENT_FRAMES} frames)") if self.rmse_mm is not None else ""
         acts = ", ".join(f"{k} {v}" for k, v in self.actions.most_common(6))
@@ -94,6 +108,15 @@ class ReplaySummary:
                    f"; {self.not_positive} ticks with a non-positive variance")
         return (f"replayed {self.ticks} ticks of robots {sorted(self.robots)}; "
                 f"{self.decision_changes} decision changes ({acts}){rmse}{cov}")
+
+
+def _smallest_eigenvalues(covs: np.ndarray) -> np.ndarray:
+    """Each symmetric matrix's smallest eigenvalue; NaN for one LAPACK cannot take."""
+    finite = np.isfinite(covs).all(axis=(1, 2))
+    out = np.full(len(covs), np.nan)
+    if finite.any():
+        out[finite] = np.linalg.eigvalsh(covs[finite])[:, 0]
+    return out
 
 
 def _finite(x: float) -> Optional[float]:
