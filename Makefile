@@ -33,7 +33,7 @@ test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python -m bench
+	$(BIN)/offnao bench
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

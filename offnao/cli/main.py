@@ -17,13 +17,13 @@ import signal
 import sys
 from typing import Optional, Sequence
 
-from offnao.cli import bag_import, demo, info, replay, sim, step
+from offnao.cli import bag_import, bench, demo, info, replay, sim, step
 from offnao.cli import eval as eval_cmd
 from offnao.cli.args import cleanup_imported
 from offnao.errors import UserError, error_line
 from replay.core.errors import ConfigError, LogError
 
-COMMANDS = (info, bag_import, sim, replay, step, eval_cmd, demo)
+COMMANDS = (info, bag_import, sim, replay, step, eval_cmd, demo, bench)
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -29,6 +29,8 @@ def add_parser(sub) -> None:
     p.add_argument("--shots", type=positive_int, help="penalty: number of shots (default 10)")
     p.add_argument("--trials", type=positive_int, help="patrol: number of trials (default 12)")
     p.add_argument("--minutes", type=positive_finite, help="match: length in minutes (default 1)")
+    p.add_argument("--players", type=int, choices=range(2, 6), metavar="{2..5}",
+                   help="match: our robots, the goalie included (default 3)")
     p.add_argument("--variant", choices=("both", "naive", "foot_forward"), help="squat: transition")
     p.add_argument("--field", choices=("spl2011", "spl2020"),
                    help="the field (default spl2011; with --format runswift-2025 the profile's, spl2020)")
@@ -43,7 +45,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from offnao.pipeline.simulate import simulate
-    params = {k: getattr(args, k) for k in ("shots", "trials", "minutes", "variant")
+    params = {k: getattr(args, k) for k in ("shots", "trials", "minutes", "players", "variant")
               if getattr(args, k) is not None}
     bags = args.format != "offnao"
     if args.storage is not None and not bags:

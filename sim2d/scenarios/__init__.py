@@ -11,7 +11,7 @@ from sim2d.scenarios import match, patrol, penalty, squat, teamball
 SCENARIOS = {"penalty": penalty, "patrol": patrol, "squat": squat, "teamball": teamball, "match": match}
 # parameters each accepts, with defaults (the CLI's options)
 PARAMS = {"penalty": {"shots": 10}, "patrol": {"trials": 12}, "squat": {"variant": "both"},
-          "teamball": {"seconds": 20.0}, "match": {"minutes": 1.0}}
+          "teamball": {"seconds": 20.0}, "match": {"minutes": 1.0, "players": 3}}
 # frames each run takes (for the progress bar)
 def expected_frames(name: str, params: dict) -> int:
     if name == "penalty":

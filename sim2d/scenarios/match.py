@@ -1,6 +1,7 @@
-"""A short match: our goalie and two field players against three scripted opponents.
+"""A short match: our goalie and two (up to four: ``players``) field players against three
+scripted opponents.
 
-Ours: goalie player 1 (closed loop), players 2-3 run the pipeline (ball, team ball) and
+Ours: goalie player 1 (closed loop), players 2-3 (2-5) run the pipeline (ball, team ball) and
 behaviour's striker skill on their own estimates, attacking +x. Opponents (team 1, truth
 only, logged as /truth/robot/6..8) run the same skill on the true ball towards our goal
 (-3000, 0), with short dribble kicks far from it and shots near it. Game states: initial
@@ -19,12 +20,16 @@ from sim2d.agents import StrikerControl
 from sim2d.engine import Simulation
 from sim2d.scenarios.common import GOALIE, ScriptedStriker, add_goalie, first_block
 
-OURS = {GOALIE: (-2900.0, 0.0, 0.0), 2: (-1200.0, 600.0, 0.0), 3: (-600.0, -500.0, 0.0)}
+OURS = {GOALIE: (-2900.0, 0.0, 0.0), 2: (-1200.0, 600.0, 0.0), 3: (-600.0, -500.0, 0.0),
+        4: (-1800.0, -1000.0, 0.0), 5: (-400.0, 1200.0, 0.0)}
+MAX_PLAYERS = len(OURS)
 THEIRS = {1: (1200.0, -400.0, math.pi), 2: (600.0, 500.0, math.pi), 3: (2000.0, 0.0, math.pi)}
 
 
 def _kickoff(sim: Simulation) -> None:
     for p, (x, y, th) in OURS.items():
+        if p not in sim.robots:
+            continue
         rob = sim.robots[p]
         rob.body.teleport(x, y, th, "stand")
         rob.walk.set(None)
@@ -35,11 +40,13 @@ def _kickoff(sim: Simulation) -> None:
     sim.world.place_ball(0.0, 0.0)
 
 
-def stage(sim: Simulation, *, minutes: float = 1.0, progress=None) -> list[dict]:
+def stage(sim: Simulation, *, minutes: float = 1.0, players: int = 3, progress=None) -> list[dict]:
+    if not 2 <= players <= MAX_PLAYERS:
+        raise ValueError(f"match: players must be 2..{MAX_PLAYERS}, not {players}")
     f = sim.world.field
     hl, hw = f.length_mm / 2, f.width_mm / 2
     add_goalie(sim, *OURS[GOALIE][:2])
-    for p in (2, 3):
+    for p in range(2, players + 1):
         x, y, th = OURS[p]
         sim.add_robot(p, "striker", x, y, th, StrikerControl((hl, 0.0)))
     for p, (x, y, th) in THEIRS.items():

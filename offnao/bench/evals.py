@@ -9,17 +9,17 @@ from __future__ import annotations
 import time
 
 
-def run() -> list[str]:
+def measure() -> dict[str, float]:
+    """Wall seconds of 12 penalty shots and 12 patrol trials on 1 and 2 processes."""
     from offnao.eval.experiments import run_experiment
     from offnao.eval.runner import EvalOptions
 
-    out = []
+    out = {}
     for name, n, key in (("penalty", 12, "saved"), ("patrol", 12, "correct")):
         for workers in (1, 2):
             opts = EvalOptions(seed=2, shots=n, trials=n, workers=workers)
             t = time.perf_counter()
             d = run_experiment(name, opts)
             wall = time.perf_counter() - t
-            out.append(f"{name:8} {n} trials, {workers} worker(s): {wall:5.2f} s ({n / wall:4.1f} trials/s), "
-                       f"{key} {d[key]}/{n}")
+            out[f"{name} x{n}, {workers} worker(s) ({key} {d[key]})"] = round(wall, 2)
     return out

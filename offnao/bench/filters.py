@@ -23,7 +23,8 @@ def _best(fn, repeats: int = 5) -> float:
     return best
 
 
-def run() -> list[str]:
+def measure() -> dict[str, float]:
+    """Microseconds per robot frame: the full model (physical and imm) and the bare filters."""
     from filters import ball as b
     from filters.ball import ball_step
     from filters.config import filter_preset
@@ -63,7 +64,14 @@ def run() -> list[str]:
         return (UnscentedKalmanFilter(4, 2, b.fx_moving, b.hx_position, **sigma),
                 UnscentedKalmanFilter(2, 2, b.fx_stationary, b.hx_position, **sigma))
 
-    rows = [("ball_step (full model, both modes)", _best(full) / n)]
+    rows = [("ball_step physical (full model, both modes)", _best(full) / n)]
+    imm = filter_preset("imm")
+
+    def full_imm():
+        s = None
+        for t in ticks:
+            s, _ = ball_step(s, t, imm)
+    rows.append(("ball_step imm (full model)", _best(full_imm) / n))
     rows.append(("filters.ukf x2 (bare predict+update)", _best(filters_pair(ours)) / n))
     try:
         from filterpy.kalman import MerweScaledSigmaPoints
@@ -80,9 +88,5 @@ def run() -> list[str]:
 
         rows.append(("filterpy x2 (bare predict+update)", _best(filters_pair(theirs)) / n))
     except ImportError:
-        rows.append(("filterpy x2 (not installed)", float("nan")))
-    return [f"filters: {name:<40} {sec * 1e6:8.1f} us/robot-frame" for name, sec in rows]
-
-
-if __name__ == "__main__":
-    print("\n".join(run()))
+        pass                      # filterpy is a test extra: the row is left out
+    return {name: round(sec * 1e6, 1) for name, sec in rows}

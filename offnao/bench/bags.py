@@ -54,10 +54,11 @@ def samples() -> dict:
     }
 
 
-def run() -> list[str]:
+def measure() -> dict[str, float]:
+    """Microseconds to decode one message, by type (rosbags' CDR decoder)."""
     from replay.io.bag.types import base_typestore
     ts = base_typestore()
-    lines = []
+    out = {}
     for name, m in samples().items():
         typ = name.split(" ")[0]
         data = bytes(ts.serialize_cdr(m, typ))
@@ -68,5 +69,5 @@ def run() -> list[str]:
             for _ in range(n):
                 ts.deserialize_cdr(data, typ)
             best = min(best, (time.perf_counter() - t0) / n * 1e6)
-        lines.append(f"{name}: {len(data)} bytes, {best:.1f} us per message")
-    return lines
+        out[f"{name} ({len(data)} B)"] = round(best, 1)
+    return out

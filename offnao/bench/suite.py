@@ -1,0 +1,165 @@
+"""``offnao bench``: every performance figure in one run, each beside its target, written to
+``bench/results.json`` (docs/performance.md). End-to-end figures run the ``offnao`` command
+in a fresh process, as a user does; the in-process ones (rendering, filterpy) time only the
+part they name."""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+# target per key: (comparison, value); a key whose figure is None is reported as not measured
+TARGETS: dict[str, tuple[str, float]] = {
+    "replay_ticks_per_s": (">=", 15_000.0),
+    "replay_warm_ticks_per_s": (">=", 40_000.0),
+    "goalie_only_speedup": (">=", 3.0),
+    "jobs2_speedup": (">=", 1.7),
+    "speedup_vs_filterpy": (">=", 5.0),
+    "render_rrd_s": ("<=", 5.0),
+    "render_mp4_fps": (">=", 300.0),
+    "sim_realtime_factor": (">=", 50.0),
+    "replay_peak_rss_mb_10min": ("<=", 500.0),
+    "replay_peak_rss_mb_60min": ("<=", 500.0),
+}
+
+
+def machine() -> dict[str, Any]:
+    import numpy as np
+
+    from offnao.cli.main import _version
+    return {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "platform": platform.platform(), "machine": platform.machine(), "offnao": _version()}
+
+
+def _ticks(run) -> int:
+    return int(run.json()["summary"]["ticks"])
+
+
+def _replay_figures(c, out: dict, notes: dict) -> None:
+    from offnao.bench import timing
+    cold = timing.offnao("replay", c.match2, "--json")
+    warm = timing.offnao("replay", c.match2, "--json")
+    goalie = timing.offnao("replay", c.match2, "--robot", 1, "--json")
+    n = _ticks(cold)
+    out["replay_ticks"] = n
+    out["replay_ticks_per_s"] = round(n / cold.wall_s, 1)
+    out["replay_warm_ticks_per_s"] = round(_ticks(warm) / warm.wall_s, 1)
+    notes["replay_warm_ticks_per_s"] = ("the second run of the same command (no decoded-input cache yet: "
+                                        "only the operating system's file cache is warm)")
+    out["replay_goalie_only_ticks_per_s"] = round(_ticks(goalie) / goalie.wall_s, 1)
+    out["goalie_only_speedup"] = round(cold.wall_s / goalie.wall_s, 2)
+    notes["goalie_only_speedup"] = "wall time of all robots over wall time of --robot 1, same log"
+    out["jobs2_speedup"] = None
+    notes["jobs2_speedup"] = "not measured: offnao replay has no --jobs yet"
+
+
+def _in_process_figures(c, out: dict, notes: dict) -> None:
+    from offnao.bench.filterpy_pipeline import filterpy_missing, with_filterpy_ukf
+    from offnao.pipeline import open_replay
+    from offnao.pipeline.config import load_config
+
+    cfg = load_config(None)
+    t0 = time.perf_counter()
+    n = sum(1 for _ in open_replay(c.match2, cfg))
+    ours = n / (time.perf_counter() - t0)
+    out["pipeline_ticks_per_s"] = round(ours, 1)
+    why = filterpy_missing()
+    if why:
+        out["filterpy_pipeline_ticks_per_s"] = out["speedup_vs_filterpy"] = None
+        notes["speedup_vs_filterpy"] = why
+    else:
+        f = cfg.filters
+        with with_filterpy_ukf(f.ukf_alpha, f.ukf_beta, f.ukf_kappa):
+            t0 = time.perf_counter()
+            m = sum(1 for _ in open_replay(c.match2, cfg))
+            theirs = m / (time.perf_counter() - t0)
+        out["filterpy_pipeline_ticks_per_s"] = round(theirs, 1)
+        out["speedup_vs_filterpy"] = round(ours / theirs, 2)
+    notes["speedup_vs_filterpy"] = notes.get("speedup_vs_filterpy", (
+        "in one process, the replayer over match2 with the default pipeline, and again with every UKF "
+        "time update served by filterpy's UnscentedKalmanFilter (offnao/bench/filterpy_pipeline.py)"))
+
+
+def _render_figures(c, out: dict, notes: dict, tmp: Path) -> None:
+    from offnao.pipeline import open_replay
+    from offnao.pipeline.config import load_config
+    from offnao.sinks.rerun.rrd import write_rrd
+    from offnao.sinks.video import write_mp4
+
+    cfg = load_config(None)
+    results = list(open_replay(c.match10, cfg))
+    out["render_ticks"] = len(results)
+    t0 = time.perf_counter()
+    write_rrd(results, tmp / "bench.rrd", recording_name="bench", config=cfg, field=cfg.behaviour.geometry)
+    out["render_rrd_s"] = round(time.perf_counter() - t0, 2)
+    t0 = time.perf_counter()
+    v = write_mp4(results, tmp / "bench.mp4", field=cfg.behaviour.geometry)
+    out["render_mp4_fps"] = round(v.frames / (time.perf_counter() - t0), 1)
+    notes["render_rrd_s"] = "write_rrd of match10's replay results (all robots), the replay itself not included"
+    notes["render_mp4_fps"] = "write_mp4 of the goalie's ticks of the same results, 960x640 H.264"
+
+
+def _memory_figures(c, out: dict, notes: dict) -> None:
+    from offnao.bench import timing
+    out["replay_peak_rss_mb_10min"] = round(timing.offnao("replay", c.match10).peak_rss_mb, 1)
+    out["replay_peak_rss_mb_60min"] = round(timing.offnao("replay", c.match60).peak_rss_mb, 1)
+    notes["replay_peak_rss_mb_60min"] = "match60: match10 six times over (offnao/bench/corpus.py)"
+
+
+def _micro(out: dict) -> None:
+    from offnao.bench import bags, behaviour, evals, filters
+    out["micro"] = {"ball_model_us_per_frame": filters.measure(), "goalie_step_us": behaviour.measure(),
+                    "bag_decode_us_per_message": bags.measure(), "eval_wall_s": evals.measure()}
+
+
+def verdicts(out: dict) -> dict[str, Optional[bool]]:
+    met: dict[str, Optional[bool]] = {}
+    for key, (op, value) in TARGETS.items():
+        got = out.get(key)
+        met[key] = None if got is None else (got >= value if op == ">=" else got <= value)
+    return met
+
+
+def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict[str, Any]:
+    """Every figure; ``say`` reports progress (one line per stage)."""
+    out: dict[str, Any] = {"quick": quick, "machine": machine(), "started": time.strftime("%Y-%m-%dT%H:%M:%SZ",
+                                                                                          time.gmtime())}
+    notes: dict[str, str] = {}
+    t_all = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="offnao-bench-") as d:
+        from offnao.bench import corpus
+        say("simulating the logs")
+        c = corpus.build(Path(d), quick)
+        out["sim_realtime_factor"] = round(c.match10_sim_s / c.match10_sim_wall_s, 1) if c.match10_sim_wall_s else None
+        notes["sim_realtime_factor"] = "match10: a 5-robot match, simulated seconds over the simulator's wall time"
+        for what, fn in (("replay", lambda: _replay_figures(c, out, notes)),
+                         ("filterpy baseline", lambda: _in_process_figures(c, out, notes)),
+                         ("rendering", lambda: _render_figures(c, out, notes, Path(d))),
+                         ("memory", lambda: _memory_figures(c, out, notes))):
+            say(what)
+            fn()
+        out["logs"] = {p.stem: {"bytes": p.stat().st_size} for p in (c.match2, c.match10, c.match60)}
+    if not quick:
+        say("micro-benchmarks")
+        _micro(out)
+    out["targets"] = {k: f"{op} {v:g}" for k, (op, v) in TARGETS.items()}
+    out["met"] = verdicts(out)
+    out["notes"] = notes
+    out["wall_s"] = round(time.perf_counter() - t_all, 1)
+    return out
+
+
+def lines(res: dict[str, Any]) -> list[str]:
+    rows = [f"offnao bench{' --quick' if res['quick'] else ''}: {res['machine']['cores']} cores, "
+            f"Python {res['machine']['python']}, numpy {res['machine']['numpy']} ({res['wall_s']} s)"]
+    for key, target in res["targets"].items():
+        got, ok = res.get(key), res["met"][key]
+        mark = "not measured" if ok is None else ("met" if ok else "NOT met")
+        rows.append(f"  {key:28} {('-' if got is None else got)!s:>10}   target {target:<10} {mark}")
+    for group, figs in res.get("micro", {}).items():
+        rows.append(f"  {group}: " + ", ".join(f"{k} {v}" for k, v in figs.items()))
+    return rows

@@ -1,0 +1,79 @@
+"""``offnao bench --quick``: the smoke run a test keeps from rotting, and the pieces it is
+made of (the repeated log, the target verdicts)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from offnao.bench.corpus import repeat_log
+from offnao.bench.suite import TARGETS, verdicts
+
+OFFNAO = str(Path(sys.executable).with_name("offnao"))
+KEYS = ("replay_ticks_per_s", "replay_warm_ticks_per_s", "replay_goalie_only_ticks_per_s", "jobs2_speedup",
+        "filterpy_pipeline_ticks_per_s", "speedup_vs_filterpy", "render_rrd_s", "render_mp4_fps",
+        "sim_realtime_factor", "replay_peak_rss_mb_10min", "replay_peak_rss_mb_60min")
+
+
+def test_quick_bench_writes_every_key_with_its_verdict(tmp_path):
+    out = tmp_path / "deep" / "results.json"
+    p = subprocess.run([OFFNAO, "bench", "--quick", "--json", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    res = json.loads(p.stdout)
+    assert json.loads(out.read_text()) == res
+    assert sorted(x.name for x in out.parent.iterdir()) == ["results.json"]      # no temporary left
+    for k in KEYS:
+        assert k in res, k
+    for k in ("replay_ticks_per_s", "replay_warm_ticks_per_s", "render_rrd_s", "render_mp4_fps",
+              "sim_realtime_factor", "replay_peak_rss_mb_10min", "replay_peak_rss_mb_60min"):
+        assert isinstance(res[k], (int, float)) and res[k] > 0, (k, res[k])
+    assert res["machine"]["cores"] >= 1 and res["machine"]["python"].count(".") == 2
+    # the replay counted real ticks, and the memory of the 6x log was measured separately
+    assert res["replay_ticks"] > 100 and res["logs"]["match60"]["bytes"] > 5 * res["logs"]["match10"]["bytes"]
+    for k, (op, v) in TARGETS.items():
+        got = res[k]
+        want = None if got is None else (got >= v if op == ">=" else got <= v)
+        assert res["met"][k] is want, k
+    assert res["met"]["jobs2_speedup"] is None or isinstance(res["jobs2_speedup"], float)
+
+
+def test_verdicts_compare_in_the_target_direction():
+    good = {"replay_ticks_per_s": 15_000.0, "render_rrd_s": 5.0, "jobs2_speedup": None}
+    bad = {"replay_ticks_per_s": 14_999.9, "render_rrd_s": 5.01}
+    assert verdicts(good)["replay_ticks_per_s"] is True and verdicts(good)["render_rrd_s"] is True
+    assert verdicts(bad)["replay_ticks_per_s"] is False and verdicts(bad)["render_rrd_s"] is False
+    assert verdicts(good)["jobs2_speedup"] is None
+
+
+def test_a_repeated_log_holds_every_message_times_over_later_each_time(tmp_path):
+    src, dst = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    p = subprocess.run([OFFNAO, "sim", "penalty", "--shots", "1", "--seed", "2", "--out", str(src)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    repeat_log(src, dst, 3)
+
+    def messages(path):
+        with open(path, "rb") as f:
+            r = make_reader(f)
+            return [(c.topic, m.log_time, m.data) for _s, c, m in r.iter_messages(log_time_order=False)], \
+                [m.name for m in r.iter_metadata()]
+
+    a, meta_a = messages(src)
+    b, meta_b = messages(dst)
+    assert len(b) == 3 * len(a) and meta_b == meta_a
+    span = a[-1][1] - min(t for _, t, _ in a)
+    assert span > 0
+    for k in range(3):
+        chunk = b[k * len(a):(k + 1) * len(a)]
+        assert [(t, d) for t, _, d in chunk] == [(t, d) for t, _, d in a]
+        shifts = {tb - ta for (_, tb, _), (_, ta, _) in zip(chunk, a)}
+        assert len(shifts) == 1 and shifts.pop() == k * (span + 33_333_334)
+    p = subprocess.run([OFFNAO, "replay", str(dst), "--json"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    one = subprocess.run([OFFNAO, "replay", str(src), "--json"], capture_output=True, text=True, timeout=300)
+    assert json.loads(p.stdout)["summary"]["ticks"] == 3 * json.loads(one.stdout)["summary"]["ticks"]
