@@ -1,0 +1,1 @@
+"""Performance benchmarks: ``offnao bench`` (suite.py) and its micro-benchmarks."""
