@@ -136,10 +136,12 @@ def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict
         c = corpus.build(Path(d), quick)
         out["sim_realtime_factor"] = round(c.match10_sim_s / c.match10_sim_wall_s, 1) if c.match10_sim_wall_s else None
         notes["sim_realtime_factor"] = "match10: a 5-robot match, simulated seconds over the simulator's wall time"
-        for what, fn in (("replay", lambda: _replay_figures(c, out, notes)),
+        # memory first: on Linux a child's ru_maxrss starts from this process's resident size
+        # at the fork, so it is measured before this process holds any replay results
+        for what, fn in (("memory", lambda: _memory_figures(c, out, notes)),
+                         ("replay", lambda: _replay_figures(c, out, notes)),
                          ("filterpy baseline", lambda: _in_process_figures(c, out, notes)),
-                         ("rendering", lambda: _render_figures(c, out, notes, Path(d))),
-                         ("memory", lambda: _memory_figures(c, out, notes))):
+                         ("rendering", lambda: _render_figures(c, out, notes, Path(d)))):
             say(what)
             fn()
         out["logs"] = {p.stem: {"bytes": p.stat().st_size} for p in (c.match2, c.match10, c.match60)}
