@@ -53,8 +53,10 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     out["replay_goalie_only_ticks_per_s"] = round(_ticks(goalie) / goalie.wall_s, 1)
     out["goalie_only_speedup"] = round(cold.wall_s / goalie.wall_s, 2)
     notes["goalie_only_speedup"] = "wall time of all robots over wall time of --robot 1, same log"
-    out["jobs2_speedup"] = None
-    notes["jobs2_speedup"] = "not measured: offnao replay has no --jobs yet"
+    jobs = timing.offnao("replay", c.match2, "--jobs", 2, "--json")
+    out["jobs2_speedup"] = round(cold.wall_s / jobs.wall_s, 2)
+    notes["jobs2_speedup"] = ("wall time of one process over --jobs 2 (the log's robots on 2 processes), "
+                              "same log, end to end")
 
 
 def _in_process_figures(c, out: dict, notes: dict) -> None:

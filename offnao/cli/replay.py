@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Optional
 
 from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_from_args
+from offnao.cli.season import check_dict, diff_line, replay_split, run_season, run_starts
 from offnao.errors import UserError, printable, warn
 from offnao.inspect.replay_pass import replay_pass
 from replay.io.annotate import AnnotatedWriter
@@ -43,7 +44,9 @@ def _check_outputs(args) -> None:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("replay", help="re-run filters and behaviour over a log; check, diff, render, export")
-    p.add_argument("log", help="an offnao log, or a ROS 2 bag (imported on the fly)")
+    p.add_argument("logs", nargs="+", metavar="LOG",
+                   help="an offnao log, or a ROS 2 bag (imported on the fly); several: a season, replayed "
+                        "one task per log (summary, --check, --diff, --json only)")
     config_args(p)
     bag_args(p)
     p.add_argument("--check", action="store_true", help="exit 1 unless every recomputed output equals the logged one")
@@ -64,10 +67,37 @@ def add_parser(sub) -> None:
                    help="write a top-down H.264 video, one frame per tick of the first --robot "
                         "(default: the goalie)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--jobs", type=positive_int, default=1, metavar="N",
+                   help="replay on N processes: the logs, or one log's robots (with --team logged, no exports)")
+    p.add_argument("--dask", metavar="ADDRESS|local",
+                   help="replay the logs on a Dask cluster (a scheduler address, or 'local' for a LocalCluster "
+                        "of --jobs workers, at least 2), one task per log")
     p.set_defaults(run=run)
 
 
+_EXPORTS = ("mcap", "rrd", "video", "spawn", "serve")
+
+
+def _check_parallel(args) -> None:
+    """Several logs, --jobs or --dask: only what merges (summary, --check, --diff)."""
+    several = len(args.logs) > 1
+    if not (several or args.jobs > 1 or args.dask):
+        return
+    why = "several logs" if several else ("--dask" if args.dask else "--jobs")
+    used = [f"--{o}" for o in _EXPORTS if getattr(args, o)]
+    if used:
+        raise UserError(f"{why}: {', '.join(used)} needs one log replayed in one process")
+    if args.team != "logged" and not several:
+        raise UserError(f"{why}: --team recomputed needs every robot in one process")
+    if args.against != "logged" and several:
+        raise UserError("several logs: --diff --against their is for one log")
+
+
 def run(args) -> int:
+    args.log = args.logs[0]
+    _check_parallel(args)
+    if len(args.logs) > 1 or args.dask:
+        return run_season(args)
     _check_outputs(args)
     rp = replayer_from_args(args)
     annotated = (AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
@@ -89,14 +119,18 @@ def run(args) -> int:
 
 def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
     keep = bool(args.rrd or args.spawn or args.serve or args.video)
-    done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff, against=args.against)
+    if args.jobs > 1:
+        done, warnings, seen = replay_split(args, rp)
+    else:
+        done = replay_pass(rp, label="replay", annotated=annotated, keep=keep, diff=args.diff, against=args.against)
+        warnings, seen = rp.warnings.lines(args.log), rp.seen_robots
     rep, summary, results, diffs = done.check, done.summary, done.results, done.diffs
-    for line in rp.warnings.lines(args.log):
+    for line in warnings:
         warn(line)
     if args.robot:
         missing = sorted(set(args.robot) - summary.robots)
         if missing:
-            have = ", ".join(map(str, sorted(rp.seen_robots))) or "none"
+            have = ", ".join(map(str, sorted(seen))) or "none"
             raise UserError(f"{args.log}: no ticks for robot {', '.join(map(str, missing))} "
                             f"(robots with ticks: {have})")
     if summary.ticks == 0:
@@ -105,10 +139,7 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
 
     out: dict = {"summary": summary.to_dict()}
     if args.check or args.diff:
-        out["check"] = {"ok": rep.passed, "mismatches": rep.mismatches, "compared": rep.compared,
-                        "not_compared": rep.missing_logged,
-                        "first": rep.first.line() if rep.first else None,
-                        "summary": rep.summary()}
+        out["check"] = check_dict(rep)
     if args.diff:
         out["diff"] = {"differing_frames": len(diffs), "decisions": rep.compared["behaviour"],
                        "frames": [d.__dict__ for d in diffs]}
@@ -119,12 +150,9 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
     if args.diff:
         lines += [d.line() for d in diffs]
         starts = run_starts(diffs)
-        first = f"; they start at frames {', '.join(f'{r}:{f}' for r, f in starts[:8])}" if starts else ""
-        more = f" and {len(starts) - 8} more" if len(starts) > 8 else ""
         total = rep.compared["behaviour"] if args.against == "logged" else done.their_compared
         whose = "the logged ones" if args.against == "logged" else "the robot's own motion commands"
-        lines.append(f"diff: {len(diffs)} of {total} decisions differ from {whose}, "
-                     f"in {len(starts)} runs{first}{more} (robot:frame)")
+        lines.append(diff_line(len(diffs), total, starts, whose))
         out["diff"]["runs"] = [{"robot": r, "frame": f} for r, f in starts]
     if args.check:
         lines.append(rep.summary())
@@ -141,18 +169,6 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
                      else f"streaming to the native viewer at {url}")
         out["viewer"] = str(url)
     return status, out, lines
-
-
-def run_starts(diffs) -> list[tuple[int, int]]:
-    """(robot, frame) where each run of consecutive differing ticks begins: the points where
-    a what-if first diverges (the ticks after it follow a world that did not respond to the
-    new decision, since replay is open loop)."""
-    starts, last = [], {}
-    for d in diffs:
-        if last.get(d.robot) != d.frame - 1:
-            starts.append((d.robot, d.frame))
-        last[d.robot] = d.frame
-    return starts
 
 
 def _file_sinks(args, results: list, config=None) -> list[str]:

@@ -35,7 +35,9 @@ class ReplaySummary:
     states: Counter = field(default_factory=Counter)
     decision_changes: int = 0
     modes: Counter = field(default_factory=Counter)
-    sq_err_mm2: float = 0.0
+    # squared ball errors summed per robot, in that robot's tick order, and added over robots
+    # in robot order: the same float whether the robots were replayed together or apart
+    sq_err_by_robot: dict[int, float] = field(default_factory=dict)
     err_n: int = 0
     # covariance health (§6.1: the report saw negative variances): smallest eigenvalue of
     # either mode's covariance and smallest team-ball variance over every valid tick
@@ -72,7 +74,7 @@ class ReplaySummary:
             self.not_positive += tb.var_mm2 <= 0.0
             err = rel_error_mm(res)
             if err is not None and ball.frames_since_seen <= RECENT_FRAMES:
-                self.sq_err_mm2 += err * err
+                self.sq_err_by_robot[res.robot] = self.sq_err_by_robot.get(res.robot, 0.0) + err * err
                 self.err_n += 1
         d = res.outputs.decision
         if d is not None:
@@ -83,9 +85,28 @@ class ReplaySummary:
                 self.decision_changes += 1
             self._last[res.robot] = key
 
+    def merge(self, other: "ReplaySummary") -> None:
+        """Add another replay's figures (other robots of the same log, replayed apart)."""
+        self._flush()
+        other._flush()
+        self.ticks += other.ticks
+        self.robots |= other.robots
+        self.actions.update(other.actions)
+        self.states.update(other.states)
+        self.modes.update(other.modes)
+        self.decision_changes += other.decision_changes
+        for robot, sq in other.sq_err_by_robot.items():
+            self.sq_err_by_robot[robot] = self.sq_err_by_robot.get(robot, 0.0) + sq
+        self.err_n += other.err_n
+        self.min_eig = min(self.min_eig, other.min_eig)
+        self.min_team_var = min(self.min_team_var, other.min_team_var)
+        self.not_positive += other.not_positive
+
     @property
     def rmse_mm(self) -> Optional[float]:
-        return math.sqrt(self.sq_err_mm2 / self.err_n) if self.err_n else None
+        if not self.err_n:
+            return None
+        return math.sqrt(sum(self.sq_err_by_robot[r] for r in sorted(self.sq_err_by_robot)) / self.err_n)
 
     def to_dict(self) -> dict:
         self._flush()
