@@ -39,6 +39,17 @@ class CheckReport:
     def ok(self) -> bool:
         return self.mismatches == 0
 
+    def merge(self, other: "CheckReport") -> None:
+        """Add another check of other robots of the same log: the first mismatch is the earlier."""
+        self.ticks += other.ticks
+        for k, v in other.compared.items():
+            self.compared[k] = self.compared.get(k, 0) + v
+        for k, v in other.missing_logged.items():
+            self.missing_logged[k] = self.missing_logged.get(k, 0) + v
+        self.mismatches += other.mismatches
+        firsts = [m for m in (self.first, other.first) if m is not None]
+        self.first = min(firsts, key=lambda m: (m.time_ns, m.robot)) if firsts else None
+
     @property
     def nothing_compared(self) -> bool:
         return sum(self.compared.values()) == 0
