@@ -107,9 +107,13 @@ def _render_figures(c, out: dict, notes: dict, tmp: Path) -> None:
 
 def _memory_figures(c, out: dict, notes: dict) -> None:
     from offnao.bench import timing
-    out["replay_peak_rss_mb_10min"] = round(timing.offnao("replay", c.match10).peak_rss_mb, 1)
-    out["replay_peak_rss_mb_60min"] = round(timing.offnao("replay", c.match60).peak_rss_mb, 1)
-    notes["replay_peak_rss_mb_60min"] = "match60: match10 six times over (offnao/bench/corpus.py)"
+    # the goalie only (the whole log is still read): the question is whether memory grows with
+    # the log's length, and a 60-minute 5-robot replay would take most of the bench's time
+    out["replay_peak_rss_mb_10min"] = round(timing.offnao("replay", c.match10, "--robot", 1).peak_rss_mb, 1)
+    out["replay_peak_rss_mb_60min"] = round(timing.offnao("replay", c.match60, "--robot", 1).peak_rss_mb, 1)
+    notes["replay_peak_rss_mb_10min"] = "offnao replay match10 --robot 1: peak resident memory of that process"
+    notes["replay_peak_rss_mb_60min"] = ("offnao replay match60 --robot 1; match60 is match10 six times over "
+                                         "(offnao/bench/corpus.py)")
 
 
 def _micro(out: dict) -> None:
