@@ -7,8 +7,12 @@ depend on what the pipeline computes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Optional
+from typing import Any, Optional
+
+import msgspec
+import numpy as np
 
 from replay.core import records as r
 from replay.core.outputs import Outputs, TickResult
@@ -101,3 +105,159 @@ def make_results(ticks_per_robot: int = 50, robots=(1, 2), t0_ns: int = 1_000_00
                                   logged_ball=ball, logged_team_ball=team, logged_decision=decision,
                                   truth_ball=truth, truth_robots=truth_robots))
     return out
+
+
+# ---------------------------------------------------------------- variants for the sink tests
+
+
+def _k(res) -> int:
+    return res.frame - 100
+
+
+def uncertain(results: list, big=(8, 16), unseen=(10, 50), scale: float = 150.0,
+              team_var: float = 4e5) -> list:
+    """Copies of `results` with uncertainty worth hiding: for k in [big) the modes' and the
+    pose's covariances times `scale` (2 sigma: 600 mm and more) and the team ball's variance
+    `team_var` (2 sigma: 1265 mm); for k in [unseen) the ball unseen (vision and estimate)."""
+    out = []
+    for res in results:
+        k, tick, o = _k(res), res.tick, res.outputs
+        b, team = o.ball, o.team_ball
+        if big[0] <= k < big[1]:
+            def grown(m):
+                return msgspec.structs.replace(m, cov=[[v * scale for v in row] for row in m.cov])
+            b = msgspec.structs.replace(b, moving=grown(b.moving), stationary=grown(b.stationary))
+            team = msgspec.structs.replace(team, var_mm2=team_var)
+            tick = msgspec.structs.replace(tick, pose=grown(tick.pose))
+        if unseen[0] <= k < unseen[1]:
+            b = msgspec.structs.replace(b, seen=False, frames_since_seen=k - unseen[0] + 1)
+            tick = msgspec.structs.replace(tick, vision=r.VisionBall(frame=tick.frame, seen=False))
+        out.append(dataclasses.replace(res, tick=tick, outputs=Outputs(b, team, o.packet, o.decision)))
+    return out
+
+
+def whatif(results: list, runs=((5, 10), (22, 26)), shift=(200.0, -100.0)) -> list:
+    """Copies whose logged outputs are not the recomputed ones: the goalie's logged decision is
+    state "dive", action "dive_left" for k in each run [a, b) (the recomputed one never is
+    for k < 60), and every logged ball is shifted by `shift` (robot frame)."""
+    out = []
+    for res in results:
+        k, ld, lb = _k(res), res.logged_decision, res.logged_ball
+        if ld is not None and any(a <= k < b for a, b in runs):
+            ld = msgspec.structs.replace(ld, state="dive", action="dive_left", reason="logged: dive left")
+        if lb is not None:
+            lb = msgspec.structs.replace(lb, x_mm=lb.x_mm + shift[0], y_mm=lb.y_mm + shift[1])
+        out.append(dataclasses.replace(res, logged_decision=ld, logged_ball=lb))
+    return out
+
+
+def why_not_text(k: int) -> str:
+    """The goalie's "why not" line at k: one for every third tick, none otherwise."""
+    return f"dive_left not taken: POI_y {100 + k} > 100 ✓, ball 1.52 m > 1.40 m ✗" if k % 3 == 0 else ""
+
+
+def with_why_not(results: list) -> list:
+    """Copies whose goalie decisions carry why_not_text(k)."""
+    out = []
+    for res in results:
+        d = res.outputs.decision
+        if d is not None:
+            d = msgspec.structs.replace(d, why_not=why_not_text(_k(res)))
+            o = res.outputs
+            res = dataclasses.replace(res, outputs=Outputs(o.ball, o.team_ball, o.packet, d))
+        out.append(res)
+    return out
+
+
+# ---------------------------------------------------------------- expectations, computed apart from the sinks
+
+
+def two_sigma(cov) -> float:
+    """The largest 2-sigma semi-axis of a covariance's x, y block (numpy's eigvalsh; the
+    largest eigenvalue does not change with the frame)."""
+    return 2.0 * math.sqrt(max(np.linalg.eigvalsh(np.asarray(cov, float)[:2, :2])))
+
+
+def unseen_seconds(ticks) -> list[float]:
+    """Per tick: seconds since the estimate last saw the ball (inf before it ever did)."""
+    out, last = [], None
+    for res in ticks:
+        if res.outputs.ball.seen:
+            last = res.time_ns
+        out.append(math.inf if last is None else (res.time_ns - last) / 1e9)
+    return out
+
+
+# ---------------------------------------------------------------- reading an .rrd back (rerun's own reader)
+
+
+def read_rows(path) -> tuple[dict[str, int], set[str], set[str]]:
+    """(temporal rows per entity, static entities, timeline names) of an .rrd."""
+    import rerun.chunk as rrc
+    rows: dict[str, int] = {}
+    static: set[str] = set()
+    timelines: set[str] = set()
+    for chunk in rrc.RrdReader(path).stream().to_chunks():
+        e = chunk.entity_path.lstrip("/")
+        if chunk.is_static:
+            static.add(e)
+        else:
+            rows[e] = rows.get(e, 0) + chunk.num_rows
+            timelines.update(chunk.timeline_names)
+            assert chunk.to_record_batch().num_rows == chunk.num_rows
+    return rows, static, timelines
+
+
+def read_entities(path) -> dict[str, dict[int, dict[str, list]]]:
+    """entity -> time_ns -> {component: that row's instances}, temporal chunks only."""
+    import rerun.chunk as rrc
+    out: dict[str, dict[int, dict[str, list]]] = {}
+    for chunk in rrc.RrdReader(path).stream().to_chunks():
+        if chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        times = rb.column("time").cast("int64").to_pylist()
+        comps = {n.split(":", 1)[1]: rb.column(n).to_pylist() for n in rb.schema.names if ":" in n}
+        rows = out.setdefault(chunk.entity_path.lstrip("/"), {})
+        for i, t in enumerate(times):
+            assert t not in rows, (chunk.entity_path, t)
+            rows[t] = {k: v[i] for k, v in comps.items()}
+    return out
+
+
+def read_static(path) -> dict[str, dict[str, list]]:
+    """entity -> {component: instances} of the static chunks (the styling)."""
+    import rerun.chunk as rrc
+    out: dict[str, dict[str, list]] = {}
+    for chunk in rrc.RrdReader(path).stream().to_chunks():
+        if chunk.is_static:
+            rb = chunk.to_record_batch()
+            comps = out.setdefault(chunk.entity_path.lstrip("/"), {})
+            comps.update({n.split(":", 1)[1]: rb.column(n).to_pylist()[-1] for n in rb.schema.names if ":" in n})
+    return out
+
+
+def read_views(path) -> dict[str, dict[str, Any]]:
+    """The saved blueprint's views: view id -> {"class", "name", "origin", and each property
+    archetype's components, e.g. "PlotLegend:visible", "VisualBounds2D:range"}."""
+    import rerun.chunk as rrc
+    reader = rrc.RrdReader(path)
+    (bp,) = reader.blueprints()
+    views: dict[str, dict[str, Any]] = {}
+    for chunk in reader.stream(store=bp).to_chunks():
+        parts = chunk.entity_path.strip("/").split("/")
+        if parts[0] != "view":
+            continue
+        rb = chunk.to_record_batch()
+        v = views.setdefault(parts[1], {})
+        for n in rb.schema.names:
+            if ":" not in n:
+                continue
+            value = rb.column(n).to_pylist()[-1]
+            value = value[0] if isinstance(value, list) and len(value) == 1 else value
+            if len(parts) == 2:
+                v[{"ViewBlueprint:class_identifier": "class", "ViewBlueprint:display_name": "name",
+                   "ViewBlueprint:space_origin": "origin"}.get(n, n)] = value
+            else:
+                v[n] = value
+    return views

@@ -3,9 +3,12 @@
 The test simulates a short penalty, serves its replay with `offnao replay LOG --serve
 --port P` (a subprocess, as a user would run it), opens the printed URL in Debian's
 chromium driven by Playwright, waits until the recording is drawn, saves a screenshot
-and checks that the field view shows the field's colours from offnao/draw.py and that
-the page logged no decoding errors or uncaught exceptions. docs/browser-test.md says
-what is checked, what console noise is ignored and why, and how the test skips.
+and checks that the field view shows the field's colours from offnao/sinks/shapes.py, that
+it starts at our goal's end (a penalty), and that the page logged no decoding errors or
+uncaught exceptions. The same run writes an .rrd (--rrd), from which the layout is checked:
+the field view's bounds, the legends hidden, large uncertainty drawn faint.
+docs/browser-test.md says what is checked, what console noise is ignored and why, and how
+the test skips.
 
 Needs chromium (/usr/bin/chromium or `chromium` on PATH) and the `playwright` package;
 without them it skips (with a warning, so `pytest -q` shows why), unless the environment
@@ -32,6 +35,9 @@ import numpy as np
 import pytest
 
 from offnao.sinks import shapes as draw
+from replay.core.field import SPL2011
+
+import synthetic
 
 pytestmark = pytest.mark.browser
 
@@ -99,14 +105,14 @@ def _listening(port: int) -> bool:
 class Server:
     """`offnao replay LOG --serve --port P` in its own process group."""
 
-    def __init__(self, log: Path, port: int, stderr_path: Path):
+    def __init__(self, log: Path, port: int, stderr_path: Path, *extra: str):
         self.port = port
         self.lines: list[str] = []
         self.url: str | None = None
         self._found = threading.Event()
         self._err = open(stderr_path, "w")
         self.proc = subprocess.Popen(
-            _offnao("replay", str(log), "--serve", "--port", str(port)),
+            _offnao("replay", str(log), "--serve", "--port", str(port), *extra),
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=self._err, text=True,
             start_new_session=True)
         threading.Thread(target=self._read, daemon=True).start()
@@ -176,12 +182,13 @@ def analyse(png: bytes) -> dict:
     cols = np.nonzero(green.sum(axis=0) > 0.3 * green.sum(axis=0).max(initial=0))[0] if green.any() else []
     if len(rows) == 0 or len(cols) == 0:
         out.update(field_box=None, field_px=0, field_std=0.0, field_colours=0, white_px=0,
-                   yellow_px=0, robot_px=0, data_px=0)
+                   yellow_px=0, robot_px=0, data_px=0, yellow_x=(0.0, 0.0), yellow_h=0.0)
         return out
     y0, y1, x0, x1 = int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
     f = img[y0:y1, x0:x1]
     quant = (f // 16).reshape(-1, 3)
     data = sum(int(_near(f, c, 12).sum()) for base in DATA_COLOURS for c in (base, draw.dim(base)))
+    yy, yx = np.nonzero(_near(f, draw.GOAL_YELLOW, 12))
     out.update(
         field_box=(x0, y0, x1, y1),
         field_px=int((y1 - y0) * (x1 - x0)),
@@ -192,8 +199,52 @@ def analyse(png: bytes) -> dict:
         yellow_px=int(_near(f, draw.GOAL_YELLOW, 12).sum()),
         robot_px=int(_near(f, draw.robot_colour(1), 12).sum()),
         data_px=data,
+        # where the goals are, as fractions of the view's width and height
+        yellow_x=(float(yx.min() / f.shape[1]), float(yx.max() / f.shape[1])) if len(yx) else (0.0, 0.0),
+        yellow_h=float((yy.max() - yy.min()) / f.shape[0]) if len(yy) else 0.0,
     )
     return out
+
+
+def at_our_goal(a: dict) -> list[str]:
+    """What is wrong with the field view's start for a penalty log (empty: right): only our
+    goal (at the left) in view, large: its posts (1400 mm apart) span over 40 % of the view's
+    height (the whole field's 4800 mm tall view would show them at 29 %)."""
+    miss = []
+    if a["yellow_x"][1] > 0.4:
+        miss.append(f"a goal in the right part of the field view (yellow up to {a['yellow_x'][1]:.0%} of its width)")
+    if a["yellow_h"] < 0.4:
+        miss.append(f"the goal spans only {a['yellow_h']:.0%} of the view's height: not zoomed to the goal's end")
+    return miss
+
+
+def layout_problems(rrd: Path) -> list[str]:
+    """What the served recording's saved layout and styling get wrong (empty: nothing): the
+    field view starts at our goal's end, every time series hides its legend, and every
+    uncertainty outline wider than 2 x 500 mm is faint (alpha <= 80, under 1 px)."""
+    miss = []
+    views = synthetic.read_views(rrd).values()
+    (field,) = [v for v in views if v["name"] == "Field"]
+    x = field["VisualBounds2D:range"]["x_range"]
+    if not (x[0] <= -(SPL2011.length_mm / 2 + SPL2011.goal_depth_mm) and x[1] < SPL2011.length_mm / 2 - SPL2011.box_depth_mm):
+        miss.append(f"field view x range {x}: not our goal's end")
+    shown = [v["name"] for v in views if v["class"] == "TimeSeries" and v.get("PlotLegend:visible") is not False]
+    if shown:
+        miss.append(f"legends shown in {shown}")
+    large = 0
+    for ent, rows in synthetic.read_entities(rrd).items():
+        if not ent.endswith(("/cov", "/var")):
+            continue
+        for t, row in rows.items():
+            for strip, colour, width in zip(row["strips"], row["colors"], row["radii"]):
+                pts = np.asarray(strip)
+                if (pts.max(0) - pts.min(0)).max() / 2 > draw.FAINT_RADIUS_MM:
+                    large += 1
+                    if colour & 0xFF > 80 or abs(width) >= 1.0:
+                        miss.append(f"{ent} at {t / 1e9:.3f} s: large but drawn bold ({colour:#010x}, {width})")
+    if large == 0:
+        miss.append("no uncertainty outline wider than the faint limit (nothing checked)")
+    return miss[:10]
 
 
 def field_drawn(a: dict) -> list[str]:
@@ -253,7 +304,8 @@ def test_served_replay_in_headless_chromium(tmp_path):
     assert sim.returncode == 0 and log.exists(), sim.stderr
 
     port = _free_port()
-    server = Server(log, port, tmp_path / "serve.stderr")
+    served = tmp_path / "served.rrd"
+    server = Server(log, port, tmp_path / "serve.stderr", "--rrd", str(served))
     console: list[tuple[str, str]] = []
     page_errors: list[str] = []
     blocked: list[str] = []
@@ -310,6 +362,8 @@ def test_served_replay_in_headless_chromium(tmp_path):
     bad = bad_messages(console, page_errors)
     assert not bad, "the viewer page logged errors:\n" + "\n".join(bad[:20])
     assert not missing, f"field view not drawn within {LOAD_TIMEOUT_S:.0f} s: {missing}; {a}; see {shot}"
+    wrong = at_our_goal(a) + layout_problems(served)
+    assert not wrong, f"the penalty log's view: {wrong}; see {shot}"
 
 
 # ---------------------------------------------------------------- the checks themselves (no browser)
@@ -339,3 +393,15 @@ def test_blank_and_field_only_pages_are_not_drawn():
     field[300:360, 200:206] = draw.GOAL_YELLOW[::-1]
     miss = field_drawn(analyse(cv2.imencode(".png", field)[1].tobytes()))
     assert any("robot 1" in m for m in miss) and any("replayed data" in m for m in miss), miss
+
+
+def test_goal_end_check_tells_the_whole_field_from_our_end():
+    import cv2
+    page = np.full((900, 1400, 3), 255, np.uint8)
+    page[60:560, 0:840] = draw.FIELD_GREEN[::-1]
+    whole = page.copy()                                   # both goals, 1400 of 4800 mm tall
+    whole[240:380, 20:60] = whole[240:380, 780:820] = draw.GOAL_YELLOW[::-1]
+    ours = page.copy()                                    # our goal only, 1400 of 2800 mm tall
+    ours[185:435, 10:80] = draw.GOAL_YELLOW[::-1]
+    png = [analyse(cv2.imencode(".png", img)[1].tobytes()) for img in (whole, ours)]
+    assert len(at_our_goal(png[0])) == 2 and at_our_goal(png[1]) == []

@@ -3,6 +3,9 @@ rerun's own reader (entities, row counts, timelines, blueprint), plus the shared
 
 from __future__ import annotations
 
+import cmath
+import dataclasses
+import json
 import math
 import os
 import shutil
@@ -14,6 +17,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -21,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import rerun.chunk as rrc  # noqa: E402
 
 from offnao.sinks import shapes as draw  # noqa: E402
+from offnao.sinks.rerun import view  # noqa: E402
 from offnao.sinks.rerun.blueprint import default_blueprint  # noqa: E402
 from offnao.sinks.rerun.live import stream  # noqa: E402
 from offnao.sinks.rerun.rrd import write_rrd  # noqa: E402
@@ -31,20 +36,7 @@ import synthetic  # noqa: E402
 N = 50  # ticks per robot
 
 
-def read_rows(path) -> tuple[dict[str, int], set[str], set[str]]:
-    """(temporal rows per entity, static entities, timeline names) of an .rrd."""
-    rows: dict[str, int] = {}
-    static: set[str] = set()
-    timelines: set[str] = set()
-    for chunk in rrc.RrdReader(path).stream().to_chunks():
-        e = chunk.entity_path.lstrip("/")
-        if chunk.is_static:
-            static.add(e)
-        else:
-            rows[e] = rows.get(e, 0) + chunk.num_rows
-            timelines.update(chunk.timeline_names)
-            assert chunk.to_record_batch().num_rows == chunk.num_rows
-    return rows, static, timelines
+read_rows = synthetic.read_rows
 
 
 @pytest.fixture(scope="module")
@@ -208,6 +200,161 @@ def test_field_layers():
     lay = draw.field_layers(SPL2011)
     assert len(lay.boxes) == 2 and len(lay.goals) == 2 and len(lay.circle) == 1 and len(lay.markings) == 2
     assert lay.posts.shape == (4, 2)
+
+
+# ---------------------------------------------------------------- layout: legends, the field view's start
+
+# the colours' names, by the nearest of these (written out here, not offnao's table)
+NAMED = {"orange": (255, 140, 0), "light blue": (60, 170, 255), "purple": (170, 90, 255), "pink": (255, 80, 200),
+         "white": (255, 255, 255), "grey": (200, 200, 200), "blue": (40, 100, 255), "cyan": (0, 220, 220)}
+
+
+def _name(packed: int) -> str:
+    rgb = np.array([(packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255])
+    return min(NAMED, key=lambda n: float(np.abs(rgb - NAMED[n]).sum()))
+
+
+def test_legends_never_cover_the_data(rrd):
+    """Every time series hides its in-plot legend (at this size any corner of it covers data)
+    and its title names each series it shows by the colour the series is drawn in."""
+    path, _ = rrd
+    views = [v for v in synthetic.read_views(path).values() if v["class"] == "TimeSeries"]
+    static = synthetic.read_static(path)
+    assert len(views) == 8                                   # 4 per robot
+    for v in views:
+        assert v.get("PlotLegend:visible") is False, v
+        series = [c for e, c in static.items() if "/" + e.rsplit("/", 1)[0] == v["origin"] and "names" in c]
+        assert series, v
+        listed = v["name"].split(" · ", 1)[1].split(", ")
+        assert len(listed) >= len(series)
+        for c in series:
+            assert any(item.endswith(" " + _name(c["colors"][0])) for item in listed), (v["name"], c)
+
+
+def _positions(robots: dict, others=()) -> view.Positions:
+    p = view.Positions()
+    for rid, xy in robots.items():
+        p.robot(rid, np.array(xy, float))
+    p.point(np.array(others, float).reshape(-1, 2))
+    return p
+
+
+def test_field_view_starts_where_the_action_is():
+    """Hand-worked on SPL2011 (goal lines at x = +-3000, walls at +-3400 / +-2400, box 600 x
+    2200, goal 500 deep, spot 1800 in): points in our end -> that end (goal, box, spot and
+    the points, 300 mm around, widened to 1.6:1 towards the centre); one point past
+    spot + 500 mm -> not an end; a match -> the whole field; --robot -> 1500 mm around it."""
+    robot = {1: [(-2900, 200), (-2600, 900)]}
+    balls = [(-1500, 1800), (-2000, 300)]
+    b = view.field_view(SPL2011, _positions(robot, balls))
+    # x: [-3500 (goal back), -1200 (spot)] +- 300 -> [-3550 (goal back + 50), -900]; y: [-1100, 1800] +- 300
+    # -> [-1400, 2100]; widened to 1.6 * 3500 = 5600 wide: x max -900 + 2950
+    assert (b.kind, b.xmin, b.xmax, b.ymin, b.ymax) == ("penalty", -3550.0, 2050.0, -1400.0, 2100.0)
+    assert b.view_range() == ([-3550.0, 2050.0], [-2100.0, 1400.0])          # the view draws y down
+    assert view.field_view(SPL2011, _positions(robot, balls + [(-600, 300)])).kind == "field"
+    assert view.field_view(SPL2011, _positions(robot, balls), scenario="match").kind == "field"
+    spread = _positions({**robot, 2: [(2000, 0)]}, balls)
+    assert view.field_view(SPL2011, spread, scenario="penalty").kind == "penalty"
+    b = view.field_view(SPL2011, spread, follow=1)
+    # poses x [-2900, -2600], y [200, 900]: centre (-2750, 550), half sizes 150 + 1500, 350 + 1500; walls
+    assert (b.kind, b.xmin, b.xmax, b.ymin, b.ymax) == ("robot 1", -3400.0, -1100.0, -1300.0, 2400.0)
+
+
+def test_field_view_is_saved_in_the_views_frame(tmp_path):
+    """The blueprint's VisualBounds2D is the field view's frame: y flipped (the field's
+    transform flips y once), checked on an asymmetric view around robot 2 held at (300, 600)."""
+    res = [dataclasses.replace(r, tick=msgspec.structs.replace(r.tick, pose=msgspec.structs.replace(
+        r.tick.pose, x_mm=300.0, y_mm=600.0))) if r.robot == 2 else r for r in synthetic.make_results(20)]
+    s = write_rrd(res, tmp_path / "f.rrd", follow=2)
+    (field,) = [v for v in synthetic.read_views(tmp_path / "f.rrd").values() if v["name"] == "Field"]
+    assert s.view == "robot 2"
+    assert field["VisualBounds2D:range"] == {"x_range": [-1200.0, 1800.0], "y_range": [-2100.0, 900.0]}
+
+
+def test_replay_options_reach_the_sinks(tmp_path):
+    """offnao replay passes the log's scenario, the first --robot and what-if (any of --set,
+    --config, --preset) to the Rerun sinks."""
+    import argparse
+
+    from offnao.cli.replay import _render_opts
+    from replay.io.writer import LogWriter
+    log = tmp_path / "meta.mcap"
+    with LogWriter(log, metadata={"scenario": "penalty"}):
+        pass
+    rp = argparse.Namespace(path=str(log))
+    plain = argparse.Namespace(overrides=[], config=None, preset=None, robot=None)
+    assert _render_opts(plain, rp) == {"whatif": False, "scenario": "penalty", "follow": None}
+    for change in ({"overrides": ["filters.mode_threshold=0.01"]}, {"config": "x.toml"}, {"preset": "seed"}):
+        args = argparse.Namespace(**{**vars(plain), **change, "robot": [3, 1]})
+        assert _render_opts(args, rp) == {"whatif": True, "scenario": "penalty", "follow": 3}, change
+
+
+# ---------------------------------------------------------------- what-if beside what happened
+
+
+def _changes(pairs):
+    """(time, value) where the value changes (a state lane's rows)."""
+    return [(t, v) for i, (t, v) in enumerate(pairs) if i == 0 or v != pairs[i - 1][1]]
+
+
+def test_whatif_draws_the_logged_beside_the_recomputed(tmp_path):
+    """whatif=True: the logged ball beside the recomputed one, the logged state and action
+    lanes, a lane of where the decisions differ and one diff/runs entry at the start of each
+    run (synthetic: the logged goalie dives for k = 5..9 and 22..25); also across flushes.
+    Without it, none of these."""
+    res = synthetic.whatif(synthetic.make_results(30))
+    rows = synthetic.read_entities(write_rrd(res, tmp_path / "w.rrd", whatif=True).path)
+    goalie = [r for r in res if r.robot == 1]
+    for r in res:
+        p = r.tick.pose
+        z = complex(p.x_mm, p.y_mm) + cmath.exp(1j * p.theta_rad) * complex(r.logged_ball.x_mm, r.logged_ball.y_mm)
+        assert rows[f"field/robots/{r.robot}/ball/logged"][r.time_ns]["positions"] == [
+            pytest.approx([z.real, z.imag], abs=0.05)]
+    lanes = {"state_logged": [(r.time_ns, r.logged_decision.state) for r in goalie],
+             "action_logged": [(r.time_ns, r.logged_decision.action) for r in goalie],
+             "decision_diff": [(r.time_ns, "differs" if r.logged_decision.action != r.outputs.decision.action
+                                else "same") for r in goalie]}
+    for lane, pairs in lanes.items():
+        got = sorted((t, row["state"][0]) for t, row in rows[f"states/robots/1/{lane}"].items())
+        assert got == _changes(pairs), lane
+    runs = sorted(rows["diff/runs"].items())
+    assert [t for t, _ in runs] == [goalie[5].time_ns, goalie[22].time_ns]
+    (first,), (second,) = (row["text"] for _, row in runs)
+    assert "frame 105" in first and "5 frames differ" in first and "logged dive/dive_left → now wait/stand" in first
+    assert "frame 122" in second and "4 frames differ" in second and "now track/walk" in second
+    flushed = synthetic.read_entities(write_rrd(iter(res), tmp_path / "f.rrd", whatif=True, flush_every=3).path)
+    assert flushed["diff/runs"] == rows["diff/runs"]
+    assert flushed["states/robots/1/decision_diff"] == rows["states/robots/1/decision_diff"]
+    plain = synthetic.read_entities(write_rrd(res, tmp_path / "p.rrd").path)
+    assert not [e for e in plain if e.startswith("diff") or e.endswith(("logged", "decision_diff"))]
+
+
+def test_whatif_replay_marks_the_diff_runs(tmp_path):
+    """`offnao replay LOG --rrd --diff --set ...` on a simulated penalty: the .rrd's diff/runs
+    entries are the runs --diff reports, beside the logged lanes; the field view starts at our
+    goal's end (the log's scenario). Without a config change: no what-if entities."""
+    offnao = [sys.executable, "-m", "offnao"]
+    log = tmp_path / "pen.mcap"
+    subprocess.run(offnao + ["sim", "penalty", "--shots", "2", "--seed", "1", "--out", str(log)], check=True,
+                   capture_output=True, timeout=120)
+    run = subprocess.run(offnao + ["replay", str(log), "--rrd", str(tmp_path / "w.rrd"), "--diff", "--json",
+                                   "--set", "behaviour.penalty_confirm_frames=7"],
+                         check=True, capture_output=True, text=True, timeout=120)
+    out = json.loads(run.stdout)
+    want = out["diff"]["runs"]
+    assert f"field view: penalty, what-if: {len(want)} runs" in out["outputs"][0]
+    rows = synthetic.read_entities(tmp_path / "w.rrd")
+    got = [row["text"][0] for _, row in sorted(rows["diff/runs"].items())]
+    assert len(want) >= 2 and len(got) == len(want)
+    for text, w in zip(got, want):
+        assert f"robot {w['robot']} frame {w['frame']} " in text, (text, w)
+    assert "states/robots/1/state_logged" in rows and "field/robots/1/ball/logged" in rows
+    (field,) = [v for v in synthetic.read_views(tmp_path / "w.rrd").values() if v["name"] == "Field"]
+    x, y = field["VisualBounds2D:range"]["x_range"], field["VisualBounds2D:range"]["y_range"]
+    assert x[0] <= -3500 and x[1] < 2400 and y[1] - y[0] < 4800            # our goal in, the other box out
+    subprocess.run(offnao + ["replay", str(log), "--rrd", str(tmp_path / "p.rrd")], check=True,
+                   capture_output=True, timeout=120)
+    assert not [e for e in synthetic.read_entities(tmp_path / "p.rrd") if "logged" in e or e.startswith("diff")]
 
 
 # ---------------------------------------------------------------- live

@@ -10,17 +10,19 @@ inputs come from tests/synthetic.py, which builds TickResults without the pipeli
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import math
 from collections import defaultdict
 
 import av
+import msgspec
 import numpy as np
 import pytest
-import rerun.chunk as rrc
 
 from offnao.sinks import shapes as draw
+from offnao.sinks.rerun.columns import RobotColumns
 from offnao.sinks.rerun.rrd import write_rrd
-from offnao.sinks.video import CAPTION_PX, write_mp4
+from offnao.sinks.video import CAPTION_PX, FieldCanvas, draw_robot, write_mp4
 from replay.core.field import SPL2011
 
 import synthetic
@@ -58,20 +60,7 @@ def unpack(c: int) -> tuple[int, int, int]:
 # ---------------------------------------------------------------- the .rrd read back
 
 
-def read_entities(path) -> dict[str, dict[int, dict[str, list]]]:
-    """entity -> time_ns -> {component: that row's instances}, temporal chunks only."""
-    out: dict[str, dict[int, dict[str, list]]] = defaultdict(dict)
-    for chunk in rrc.RrdReader(path).stream().to_chunks():
-        if chunk.is_static:
-            continue
-        rb = chunk.to_record_batch()
-        times = rb.column("time").cast("int64").to_pylist()
-        comps = {n.split(":", 1)[1]: rb.column(n).to_pylist() for n in rb.schema.names if ":" in n}
-        rows = out[chunk.entity_path.lstrip("/")]
-        for i, t in enumerate(times):
-            assert t not in rows, (chunk.entity_path, t)
-            rows[t] = {k: v[i] for k, v in comps.items()}
-    return out
+read_entities = synthetic.read_entities
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +173,131 @@ def test_the_chosen_mode_is_the_highlighted_one(rrd, results):
                 assert abs(radii[True].pop()) > abs(radii[False].pop()), (mode, sub)
                 if sub == "":
                     assert min(order[True]) > max(order[False])
+
+
+# ---------------------------------------------------------------- uncertainty informs, does not hide
+
+N_UNC = 60        # large covariances for k = 8..15, the ball unseen for k = 10..49 (unseen > 1 s from k = 40)
+WALLS = (-SPL2011.length_mm / 2 - SPL2011.border_mm, SPL2011.length_mm / 2 + SPL2011.border_mm,
+         -SPL2011.width_mm / 2 - SPL2011.border_mm, SPL2011.width_mm / 2 + SPL2011.border_mm)
+
+
+two_sigma, unseen_seconds = synthetic.two_sigma, synthetic.unseen_seconds
+
+
+@pytest.fixture(scope="module")
+def uncertain(tmp_path_factory):
+    res = synthetic.uncertain(synthetic.make_results(N_UNC))
+    path = tmp_path_factory.mktemp("uncertain") / "u.rrd"
+    write_rrd(res, path)
+    return res, read_entities(path), synthetic.read_static(path)
+
+
+def test_large_or_stale_uncertainty_is_faint_and_clipped(uncertain):
+    """An ellipse or circle wider than 2 sigma = FAINT_RADIUS_MM (500 mm), or a ball mode's
+    ellipse once the ball is unseen for more than FAINT_UNSEEN_S (1 s), is thin, nearly
+    transparent and under every other mark; the others are drawn as before. Every outline
+    stays inside the walls (the goalie's grown pose ellipse would cross the one behind it)."""
+    res, rows, _ = uncertain
+    kinds, spilled = defaultdict(set), 0
+    for rid in (1, 2):
+        ticks = ticks_of(res, rid)
+        for r, unseen in zip(ticks, unseen_seconds(ticks)):
+            b, pose, tb = r.outputs.ball, pose_of(r), r.outputs.team_ball
+            cases = [("ball/moving/cov", two_sigma(b.moving.cov), unseen, to_field(pose, *b.moving.x[:2])),
+                     ("ball/stationary/cov", two_sigma(b.stationary.cov), unseen, to_field(pose, *b.stationary.x[:2])),
+                     ("pose/cov", two_sigma(r.tick.pose.cov), 0.0, pose[:2])]
+            if tb.valid:
+                cases.append(("team_ball/var", 2.0 * math.sqrt(tb.var_mm2), 0.0, (tb.x_mm, tb.y_mm)))
+            for ent, radius, age, centre in cases:
+                row = rows[f"field/robots/{rid}/{ent}"][r.time_ns]
+                faint = radius > 500.0 or age > 1.0
+                kinds[ent].add(faint)
+                (colour,), (width,), (order,) = row["colors"], row["radii"], row["draw_order"]
+                if faint:
+                    assert colour & 0xFF <= 80 and abs(width) < 1.0 and order < 4.0, (ent, r.frame, row)
+                else:
+                    assert colour & 0xFF >= 150 and abs(width) >= 1.0 and order >= 5.0, (ent, r.frame, row)
+                (strip,) = row["strips"]
+                pts = np.asarray(strip)
+                assert len(pts) > 8
+                assert (pts[:, 0] >= WALLS[0] - 1e-3).all() and (pts[:, 0] <= WALLS[1] + 1e-3).all(), (ent, r.frame)
+                assert (pts[:, 1] >= WALLS[2] - 1e-3).all() and (pts[:, 1] <= WALLS[3] + 1e-3).all(), (ent, r.frame)
+                spilled += centre[0] - radius < WALLS[0] or centre[0] + radius > WALLS[1]
+    assert set(kinds) == {"ball/moving/cov", "ball/stationary/cov", "pose/cov", "team_ball/var"}
+    assert all(v == {True, False} for v in kinds.values()), kinds          # both cases drawn
+    assert spilled > 0                                                     # clipping was needed
+
+
+def test_the_chosen_mode_stays_the_most_visible_mark(uncertain):
+    """The chosen mode's point: full colour and opaque, over every other mark of the field
+    view (temporal or static, including the truth), and the largest of the screen-sized
+    points, also while its ellipse is faint. Every mark has a draw order (no viewer default)."""
+    res, rows, static = uncertain
+    orders: dict[str, float] = {}
+    for ent in set(rows) | set(static):
+        if not ent.startswith("field/") or ent == "field":
+            continue
+        vals = list(static.get(ent, {}).get("draw_order", [])) + [
+            v for row in rows.get(ent, {}).values() for v in row.get("draw_order", [])]
+        assert vals, f"{ent} has no draw order"
+        orders[ent] = max(vals)
+    ui_points = [-v for ent, comps in static.items() if ent.startswith("field/")
+                 for v in comps.get("radii", []) if v < 0]
+    faint_chosen = 0
+    for rid in (1, 2):
+        for r in ticks_of(res, rid):
+            chosen = r.outputs.ball.mode
+            row = rows[f"field/robots/{rid}/ball/{chosen}"][r.time_ns]
+            (colour,), (radius,), (order,) = row["colors"], row["radii"], row["draw_order"]
+            assert colour == packed(draw.MOVING if chosen == "moving" else draw.STATIONARY)
+            others = [o for e, o in orders.items() if not e.endswith(("ball/moving", "ball/stationary"))]
+            other = rows[f"field/robots/{rid}/ball/{'stationary' if chosen == 'moving' else 'moving'}"][r.time_ns]
+            assert order > max(others) and order > other["draw_order"][0], (r.frame, order, max(others))
+            assert -radius > max(ui_points) and -radius > -other["radii"][0]
+            faint_chosen += rows[f"field/robots/{rid}/ball/{chosen}/cov"][r.time_ns]["colors"][0] & 0xFF <= 80
+    assert faint_chosen > 0
+
+
+def test_the_crossing_point_is_drawn_in_its_rules_frame(tmp_path):
+    """The robot rule's rel_intercept_y_mm is on the robot's own line x = 0 (pose + e^{i theta}
+    (0 + i y)); the field rule's (field_intercept_x_mm, field_intercept_y_mm) is on our goal
+    line as it is (given here on every even frame); the line runs from the chosen estimate to
+    the point. Robot rule: the odd frames of k >= 40 (defending)."""
+    res = [r if r.robot != 1 or r.frame % 2 else dataclasses.replace(r, outputs=dataclasses.replace(
+        r.outputs, decision=msgspec.structs.replace(r.outputs.decision, rel_intercept_y_mm=None,
+                                                    field_intercept_x_mm=-3000.0, field_intercept_y_mm=-5.0 * r.frame)))
+           for r in synthetic.make_results(50)]
+    rows = read_entities(write_rrd(res, tmp_path / "i.rrd").path)
+    n = defaultdict(int)
+    for r in ticks_of(res, 1):
+        d, pose, b = r.outputs.decision, pose_of(r), r.outputs.ball
+        if d.rel_intercept_y_mm is None and d.field_intercept_x_mm is None:
+            assert rows["field/robots/1/goalie/intercept"][r.time_ns]["positions"] == []
+            continue
+        want = (to_field(pose, 0.0, d.rel_intercept_y_mm) if d.rel_intercept_y_mm is not None
+                else (d.field_intercept_x_mm, d.field_intercept_y_mm))
+        assert one_point(rows["field/robots/1/goalie/intercept"][r.time_ns]) == pytest.approx(want, abs=ATOL_MM)
+        (line,) = rows["field/robots/1/goalie/intercept_line"][r.time_ns]["strips"]
+        assert line == [pytest.approx(to_field(pose, b.x_mm, b.y_mm), abs=ATOL_MM), pytest.approx(want, abs=ATOL_MM)]
+        n[d.rel_intercept_y_mm is not None] += 1
+    assert n == {True: 5, False: 25}
+
+
+def test_why_not_is_shown_beside_the_reason(tmp_path):
+    """The Decision panel shows the goalie's "why not" line after the reason when it has one
+    (and no such line when it has none); the decision log's entry carries it too."""
+    res = synthetic.with_why_not(synthetic.make_results(N_RRD))
+    write_rrd(res, tmp_path / "w.rrd")
+    rows = read_entities(tmp_path / "w.rrd")
+    for r in ticks_of(res, 1):
+        (doc,) = rows["text/robots/1/decision"][r.time_ns]["text"]
+        why = synthetic.why_not_text(r.frame - 100)
+        assert doc.index(r.outputs.decision.reason) < doc.index(f"**why not:** {why}") if why else "why not" not in doc
+    log = {t: row["text"][0] for t, row in rows["log/robots/1/decisions"].items()}
+    goalie = ticks_of(res, 1)
+    assert log[goalie[0].time_ns].endswith("why not: " + synthetic.why_not_text(0))       # k = 0: has one
+    assert "why not" not in log[goalie[20].time_ns]                                       # k = 20: none
 
 
 # ---------------------------------------------------------------- the video decoded
@@ -319,3 +433,24 @@ def test_video_draws_the_chosen_estimate(video):
         assert not near(got, other_hue) and not near(got, draw.dim(hue))
         used[b.mode] += 1
     assert used["moving"] >= 8 and used["stationary"] >= 12, used
+
+
+def test_video_fades_faint_uncertainty():
+    """The video has no alpha: a faint outline is drawn faded into the field's green. The team
+    ball's circle (2 sqrt(var)), sampled at its vertices: full TEAM colour at k = 4, the faded
+    colour at k = 10 (variance 4e5 mm², 2 sigma = 1265 mm > 500)."""
+    res = [r for r in synthetic.uncertain(synthetic.make_results(12)) if r.robot == 1]
+    cv, px = FieldCanvas(SPL2011, VIDEO_SIZE), Pixels(SPL2011, VIDEO_SIZE)
+    faded = tuple(g + 0.3 * (c - g) for c, g in zip(draw.TEAM, draw.FIELD_GREEN))
+    for k, want, not_want in ((4, draw.TEAM, faded), (10, faded, draw.TEAM)):
+        col = RobotColumns(1)
+        col.add(res[k])
+        img = cv.background.copy()
+        draw_robot(img, cv, col.arrays())
+        tb = res[k].outputs.team_ball
+        rad = 2.0 * math.sqrt(tb.var_mm2)
+        ring = [px((tb.x_mm + rad * math.cos(a), tb.y_mm + rad * math.sin(a)))
+                for a in np.linspace(0, 2 * math.pi, 32, endpoint=False)]
+        rgb = [img[y, x, ::-1].astype(float) for x, y in ring if 0 <= x < img.shape[1] and 0 <= y < img.shape[0]]
+        assert sum(near(c, want, 45) for c in rgb) >= 0.6 * len(rgb), k     # (anti-aliased: blended)
+        assert not any(near(c, not_want, 30) for c in rgb), k

@@ -157,25 +157,36 @@ def _replay(args, rp, annotated) -> tuple[int, dict, list[str]]:
     if args.check:
         lines.append(rep.summary())
     lines.append(summary.line())
-    lines += _file_sinks(args, results, rp.config)
+    render = _render_opts(args, rp)
+    lines += _file_sinks(args, results, rp.config, render)
     if annotated:
         annotated.close()
         lines.append(f"wrote {args.mcap} (annotated log)")
     if args.json:
         out["outputs"] = [line for line in lines if line.startswith("wrote ")]
     if args.spawn or args.serve:
-        url = _live(args, results, rp.config)
+        url = _live(args, results, rp.config, render)
         lines.append(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)" if args.serve
                      else f"streaming to the native viewer at {url}")
         out["viewer"] = str(url)
     return status, out, lines
 
 
-def _file_sinks(args, results: list, config=None) -> list[str]:
+def _render_opts(args, rp) -> dict:
+    """For the Rerun sinks: the logged outputs beside the recomputed ones when the config was
+    changed (what-if), and the log's scenario and the --robot followed (the field view's start)."""
+    from replay.io.reader import read_metadata
+    return {"whatif": bool(args.overrides or args.config or args.preset),
+            "scenario": read_metadata(rp.path).get("offnao", {}).get("scenario"),
+            "follow": args.robot[0] if args.robot else None}
+
+
+def _file_sinks(args, results: list, config=None, render: Optional[dict] = None) -> list[str]:
     lines = []
     if args.rrd:
         from offnao.sinks.rerun.rrd import write_rrd
-        s = write_rrd(results, args.rrd, recording_name=args.log, config=config, field=config.behaviour.geometry)
+        s = write_rrd(results, args.rrd, recording_name=args.log, config=config, field=config.behaviour.geometry,
+                      **(render or {}))
         lines.append(f"wrote {args.rrd} ({s})")
     if args.video:
         from offnao.sinks.video import NothingToDraw, write_mp4
@@ -189,11 +200,11 @@ def _file_sinks(args, results: list, config=None) -> list[str]:
     return lines
 
 
-def _live(args, results: list, config=None):
+def _live(args, results: list, config=None, render: Optional[dict] = None):
     from offnao.sinks.rerun.live import stream
     try:
         return stream(results, spawn=args.spawn, serve=args.serve, port=args.port,
-                      field=config.behaviour.geometry, recording_name=args.log, config=config)
+                      field=config.behaviour.geometry, recording_name=args.log, config=config, **(render or {}))
     except RuntimeError as e:  # a port in use, or rerun --serve-web failed to start
         raise UserError(str(e)) from None
 

@@ -147,6 +147,51 @@ def intercept_points(pose: np.ndarray, rel_y: np.ndarray, field_xy: np.ndarray) 
     return out
 
 
+# ---------------------------------------------------------------- uncertainty that informs, not hides
+
+# docs/rendering.md, "Uncertainty": an ellipse or circle is drawn faint (thin, low alpha,
+# under every other mark) when its largest N_SIGMA semi-axis is longer than FAINT_RADIUS_MM,
+# or, for the ball's modes, when the ball has been unseen for longer than FAINT_UNSEEN_S.
+# Every uncertainty shape is clipped to the field's walls (field_extent).
+FAINT_RADIUS_MM = 500.0
+FAINT_UNSEEN_S = 1.0
+FAINT_ALPHA = 56          # of 255
+FAINT_FADE = 0.3          # the video (no alpha): the colour mixed this much into FIELD_GREEN
+
+
+def faint(radius: np.ndarray, unseen_s: Optional[np.ndarray] = None) -> np.ndarray:
+    """(N,) mask of the uncertainty shapes to draw faint: radius (the largest semi-axis, mm)
+    above FAINT_RADIUS_MM or not finite, or unseen_s (seconds since the estimate last saw the
+    ball) above FAINT_UNSEEN_S."""
+    r = np.asarray(radius, dtype=np.float64).reshape(-1)
+    out = ~(r <= FAINT_RADIUS_MM)
+    if unseen_s is not None:
+        out |= np.asarray(unseen_s, dtype=np.float64).reshape(-1) > FAINT_UNSEEN_S
+    return out
+
+
+def clip_to_field(points: np.ndarray, field) -> np.ndarray:
+    """Points (..., 2) moved onto the field's walls where they lie beyond them: a shape that
+    spills over the wall is drawn along it, never outside the field view."""
+    xmin, xmax, ymin, ymax = field_extent(field)
+    p = np.array(points, dtype=np.float64)
+    p[..., 0] = np.clip(p[..., 0], xmin, xmax)
+    p[..., 1] = np.clip(p[..., 1], ymin, ymax)
+    return p
+
+
+def uncertainty(centre: np.ndarray, cov: Optional[np.ndarray] = None, var: Optional[np.ndarray] = None,
+                field=None, n_sigma: float = N_SIGMA) -> tuple[np.ndarray, np.ndarray]:
+    """The N_SIGMA outlines of N estimates, clipped to the field, and their largest semi-axis:
+    covariance ellipses (cov (N, 2, 2)) or circles of radius n_sigma sqrt(var) (var (N,))."""
+    if cov is not None:
+        poly, radius = cov_ellipses(centre, cov, n_sigma), ellipse_axes(cov, n_sigma)[0]
+    else:
+        radius = n_sigma * np.sqrt(np.clip(np.asarray(var, dtype=np.float64).reshape(-1), 0, None))
+        poly = circles(centre, radius)
+    return (clip_to_field(poly, field) if field is not None else poly), radius
+
+
 # ---------------------------------------------------------------- field
 
 
@@ -248,10 +293,15 @@ SQUAT = (255, 230, 60)
 DIVE = (255, 110, 60)
 DIM = 0.45            # the unchosen mode is drawn at this brightness
 THRESHOLD = (200, 200, 200)
+LOGGED = (15, 15, 15)         # what-if: the logged ball, beside the recomputed one
+SAME, DIFFERS = (110, 110, 110), (230, 30, 30)   # what-if: the decision lane
+COLOUR_NAMES = {MOVING: "orange", STATIONARY: "light blue", TEAM: "purple", VISION: "pink",
+                TRUTH_BALL: "white", THRESHOLD: "grey", LOGGED: "black"}
 
 # one colour per robot number (cycled)
 ROBOT_COLOURS = [(40, 100, 255), (0, 220, 220), (255, 90, 90), (255, 200, 0), (120, 255, 120),
                  (230, 120, 255)]
+ROBOT_COLOUR_NAMES = ["blue", "cyan", "red", "yellow", "green", "violet"]
 
 # state timeline / enum colours (cycled over the values seen)
 PALETTE = [(76, 175, 80), (33, 150, 243), (255, 193, 7), (244, 67, 54), (156, 39, 176),
@@ -265,6 +315,18 @@ def robot_colour(robot: int) -> tuple[int, int, int]:
 
 def dim(c: tuple[int, int, int], f: float = DIM) -> tuple[int, int, int]:
     return tuple(int(v * f) for v in c)  # type: ignore[return-value]
+
+
+def fade(c: tuple[int, int, int], f: float = FAINT_FADE) -> tuple[int, int, int]:
+    """A colour mixed `f` of the way from FIELD_GREEN: a faint mark where there is no alpha."""
+    return tuple(int(round(g + f * (v - g))) for v, g in zip(c, FIELD_GREEN))  # type: ignore[return-value]
+
+
+def colour_name(c: Optional[tuple[int, int, int]], robot: Optional[int] = None) -> str:
+    """A colour's name for titles (the robot's colour when `c` is None)."""
+    if c is None and robot is not None:
+        return ROBOT_COLOUR_NAMES[(int(robot) - 1) % len(ROBOT_COLOUR_NAMES)]
+    return COLOUR_NAMES.get(c, "")
 
 
 def rgba32(c: tuple[int, int, int], a: int = 255) -> int:

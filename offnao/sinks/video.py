@@ -97,14 +97,22 @@ def _finite(*vals) -> bool:
     return all(np.all(np.isfinite(v)) for v in vals)
 
 
+def _outline(img: np.ndarray, cv: FieldCanvas, strip: np.ndarray, faint: bool, rgb, thick: int) -> None:
+    """An uncertainty outline: faint ones (shapes.faint) thin and faded into the field's green."""
+    col = draw.bgr(draw.fade(rgb) if faint else rgb)
+    cv2.polylines(img, [cv.px(strip)], False, col, 1 if faint else thick, cv2.LINE_AA)
+
+
 def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) -> None:
     """Everything of robot `a` (row i) that the Rerun field view shows."""
     aa = cv2.LINE_AA
-    colour = draw.bgr(draw.robot_colour(a.robot))
+    rgb = draw.robot_colour(a.robot)
+    colour = draw.bgr(rgb)
     if a.has_pose[i]:
         pose = a.pose[i:i + 1] if i >= 0 else a.pose[-1:]
         c = cv.px(pose[0, :2])
-        cv2.polylines(img, [cv.px(draw.cov_ellipses(pose[:, :2], a.pose_cov[[i]])[0])], False, colour, 1, aa)
+        strip, radius = draw.uncertainty(pose[:, :2], a.pose_cov[[i]])
+        _outline(img, cv, strip[0], bool(draw.faint(radius)[0]), rgb, 1)
         cv2.circle(img, _pt(c), cv.mm(100, 3), colour, -1, aa)
         tip = cv.px(pose[0, :2] + draw.heading_arrows(pose)[0])
         cv2.line(img, _pt(c), _pt(tip), colour, 2, aa)
@@ -113,8 +121,8 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) ->
         cv2.circle(img, _pt(cv.px(a.vision_field[i])), 3, draw.bgr(draw.VISION), -1, aa)
     if a.team_valid[i] and _finite(a.team[i]):
         tc = cv.px(a.team[i, :2])
-        cv2.circle(img, _pt(tc), max(1, int(round(draw.N_SIGMA * np.sqrt(max(a.team[i, 2], 0.0)) * cv.scale))),
-                   draw.bgr(draw.TEAM), 1, aa)
+        strip, radius = draw.uncertainty(a.team[[i], :2], var=a.team[[i], 2])
+        _outline(img, cv, strip[0], bool(draw.faint(radius)[0]), draw.TEAM, 1)
         cv2.circle(img, _pt(tc), 4, draw.bgr(draw.TEAM), -1, aa)
     if a.ball_valid[i]:
         moving = bool(a.moving_chosen[i])
@@ -123,10 +131,12 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) ->
                 ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, moving)):
             if not _finite(pos[i]):
                 continue
-            col = draw.bgr(hue if chosen else draw.dim(hue))
+            rgb_mode = hue if chosen else draw.dim(hue)
+            col = draw.bgr(rgb_mode)
             thick = 2 if chosen else 1
             if _finite(cov[i]):
-                cv2.polylines(img, [cv.px(draw.cov_ellipses(pos[[i]], cov[[i]])[0])], False, col, thick, aa)
+                strip, radius = draw.uncertainty(pos[[i]], cov[[i]])
+                _outline(img, cv, strip[0], bool(draw.faint(radius, a.unseen_s[[i]])[0]), rgb_mode, thick)
             p = cv.px(pos[i])
             if mode == "moving" and _finite(a.mov_v_field[i]):
                 tip = cv.px(pos[i] + a.mov_v_field[i] * draw.VELOCITY_HORIZON_S)

@@ -15,6 +15,7 @@ from typing import Any, Optional
 import numpy as np
 
 from offnao.sinks import shapes as draw
+from replay.loop.compare import decision_diffs
 
 NAN = math.nan
 
@@ -60,6 +61,16 @@ class RobotColumns:
     their: list = field(default_factory=list)         # the robot's own filter's ball, field (x, y), nan if none
     pixel: list = field(default_factory=list)         # the detection in its image: (x, y, radius), nan if none
     images: list = field(default_factory=list)        # (frame, time_ns, camera, jpeg bytes) received by each tick
+    unseen_s: list = field(default_factory=list)      # seconds since the estimate last saw the ball (inf: never)
+    why_not: list = field(default_factory=list)
+    # what happened (the log's own outputs), beside what the replay recomputed
+    has_logged: list = field(default_factory=list)    # the tick has a logged decision
+    logged_state: list = field(default_factory=list)
+    logged_action: list = field(default_factory=list)
+    logged_reason: list = field(default_factory=list)
+    differs: list = field(default_factory=list)       # logged and recomputed decision differ (state or action)
+    logged_ball: list = field(default_factory=list)   # the logged chosen estimate (x, y) robot frame, nan if none
+    seen_ns: Optional[int] = None                     # when the estimate last saw the ball (kept by clear())
 
     def __len__(self) -> int:
         return len(self.frame)
@@ -81,6 +92,9 @@ class RobotColumns:
         self.vision_cam.append((v.distance_mm, v.heading_rad, v.camera))
 
         b = out.ball
+        if b.seen:
+            self.seen_ns = int(tick.time_ns)
+        self.unseen_s.append((tick.time_ns - self.seen_ns) / 1e9 if self.seen_ns is not None else math.inf)
         self.ball_valid.append(bool(b.valid))
         self.moving_chosen.append(b.mode == "moving")
         self.mode.append(b.mode)
@@ -109,7 +123,16 @@ class RobotColumns:
         self.region.append(d.region if d else None)
         self.rel_intercept_y.append(_f(d.rel_intercept_y_mm) if d else NAN)
         self.field_intercept.append((_f(d.field_intercept_x_mm), _f(d.field_intercept_y_mm)) if d else (NAN, NAN))
+        self.why_not.append(d.why_not if d else "")
         self.stance.append(tick.motion.stance if tick.motion is not None else None)
+        ld = res.logged_decision
+        self.has_logged.append(ld is not None)
+        self.logged_state.append(ld.state if ld else None)
+        self.logged_action.append(ld.action if ld else None)
+        self.logged_reason.append(ld.reason if ld else None)
+        self.differs.append(any(True for _ in decision_diffs([res])))   # --diff's rule
+        lb = res.logged_ball
+        self.logged_ball.append((lb.x_mm, lb.y_mm) if lb is not None and lb.valid else (NAN, NAN))
 
         me = res.truth_robots.get(tick.robot) if res.truth_robots else None
         self.truth_self.append((me.x_mm, me.y_mm) if me is not None else (NAN, NAN))
@@ -127,8 +150,9 @@ class RobotColumns:
     def clear(self) -> None:
         role = self.role
         for f in self.__dataclass_fields__:
-            if f not in ("robot", "role"):
-                getattr(self, f).clear()
+            v = getattr(self, f)
+            if isinstance(v, list):
+                v.clear()
         self.role = role
 
     def arrays(self) -> "RobotArrays":
@@ -171,6 +195,11 @@ class RobotColumns:
             their=a(self.their, dtype=np.float64).reshape(-1, 2),
             cameras=[v[2] if s else None for v, s in zip(self.vision_cam, self.seen)],
             images=list(self.images),
+            unseen_s=a(self.unseen_s, dtype=np.float64), why_not=list(self.why_not),
+            has_logged=a(self.has_logged, dtype=bool), logged_state=list(self.logged_state),
+            logged_action=list(self.logged_action), logged_reason=list(self.logged_reason),
+            differs=a(self.differs, dtype=bool),
+            logged_field=draw.robot_to_field(pose, a(self.logged_ball, dtype=np.float64).reshape(-1, 2)),
         )
 
 
@@ -213,6 +242,14 @@ class RobotArrays:
     their: np.ndarray                 # (N, 2) the robot's own filter's ball, field frame (nan: none)
     cameras: list                     # the detection's camera per tick (None: no detection)
     images: list                      # (frame, time_ns, camera, jpeg) of the images received
+    unseen_s: np.ndarray              # (N,) seconds since the estimate last saw the ball (inf: not yet)
+    why_not: list                     # the decision's "why not" line ("" if none)
+    has_logged: np.ndarray            # (N,) the tick has a logged decision
+    logged_state: list
+    logged_action: list
+    logged_reason: list
+    differs: np.ndarray               # (N,) the logged decision differs from the recomputed one
+    logged_field: np.ndarray          # (N, 2) the logged ball estimate, field frame (nan: none)
 
     def __len__(self) -> int:
         return len(self.frame)

@@ -142,7 +142,8 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
            recording_name: Optional[str] = None, robots: Optional[Iterable[int]] = None,
            threshold: Optional[float] = None, config: Any = None, bind: str = "127.0.0.1",
            grpc_port: Optional[int] = None, web_port: Optional[int] = None, port: Optional[int] = None,
-           connect: Optional[str] = None, flush_every: int = 512) -> StreamHandle:
+           connect: Optional[str] = None, flush_every: int = 512, whatif: bool = False,
+           scenario: Optional[str] = None, follow: Optional[int] = None) -> StreamHandle:
     """Send `results` to a live viewer as they come (flushing every `flush_every` ticks).
 
     spawn: start the native viewer (needs a display) and stream to it.
@@ -153,6 +154,8 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     port: the web viewer's HTTP port when serving (default 9090), else the native
           viewer's gRPC port (default `grpc_port`). `web_port` overrides it for serving.
     grpc_port: the gRPC port (default 9876; when serving, a free one if 9876 is taken).
+    whatif, scenario, follow: as for write_rrd. The layout is sent first (whole field) and
+    again when the data is in (the field view's start, camera tabs).
     Returns the URL (a str, see StreamHandle).
     """
     if web_port is None:
@@ -162,7 +165,7 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     if grpc_port is None and not serve:
         grpc_port = 9876
     robot_list, roles, results = peek_robots(results, robots)
-    bp = default_blueprint(robot_list, field=field, roles=roles)
+    bp = default_blueprint(robot_list, field=field, roles=roles, whatif=whatif)
     rec = rr.RecordingStream(application_id)
     proc = url = grpc_url = None
     if serve:
@@ -182,10 +185,10 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
     if recording_name:
         rec.send_recording_name(str(recording_name))
     rec.send_blueprint(bp, make_active=True, make_default=True)
-    sink = make_sink(rec, results, field, robots, threshold, config, flush_every)
+    sink = make_sink(rec, results, field, robots, threshold, config, flush_every, whatif)
     summary = sink.finish()
-    if sink.cameras:  # images were found: the layout gains their camera tabs
-        rec.send_blueprint(default_blueprint(robot_list, field=field, roles=roles, cameras=sink.cameras),
-                           make_active=True, make_default=True)
+    bounds = sink.field_view(scenario, follow)
+    rec.send_blueprint(default_blueprint(robot_list, field=field, roles=roles, cameras=sink.cameras,
+                                         bounds=bounds, whatif=whatif), make_active=True, make_default=True)
     rec.flush()
     return StreamHandle(url or grpc_url or "", rec, summary, grpc_url=grpc_url, process=proc)

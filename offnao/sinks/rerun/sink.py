@@ -3,7 +3,9 @@
 Bulk data goes through ``send_columns`` (one call per entity per flush); only the static
 field geometry and styling use ``log``. Timelines: ``frame`` (the robot's camera frame,
 a sequence) and ``time`` (the tick's log time, a duration in seconds). Entity paths are
-listed in docs/rendering.md; geometry comes from offnao/draw.py, shared with the video.
+listed in docs/rendering.md; geometry comes from offnao/sinks/shapes.py, shared with the video.
+`whatif=True` adds the logged outputs beside the recomputed ones (whatif.py); `field_view()`
+says where the field view starts (view.py), from the positions collected while flushing.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import rerun as rr
 from offnao.sinks import shapes as draw
 from offnao.sinks.rerun.columns import RobotArrays, RobotColumns
 from offnao.sinks.rerun.robot import send_robot, send_state_styles
+from offnao.sinks.rerun.view import Bounds, Positions, field_view
+from offnao.sinks.rerun.whatif import Run, send_runs
 from replay.core.field import SPL2011, FieldGeometry
 
 FLUSH_EVERY = 4096  # ticks collected before the columns are sent (bounds memory)
@@ -32,6 +36,8 @@ class RrdSummary:
     static: tuple[str, ...] = ()                            # entities logged statically
     seconds: float = 0.0
     bytes: int = 0
+    view: Optional[str] = None                              # where the field view starts (Bounds.kind)
+    whatif_runs: Optional[int] = None                       # what-if: runs of differing decisions
 
     @property
     def entities(self) -> tuple[str, ...]:
@@ -40,7 +46,9 @@ class RrdSummary:
     def __str__(self) -> str:
         robots = ", ".join(str(r) for r in self.robots)
         return (f"{self.ticks} ticks, robots {robots or '-'}, {len(self.entities)} entities, "
-                f"{sum(self.rows.values())} rows, {self.bytes / 1e6:.1f} MB, {self.seconds:.2f} s")
+                f"{sum(self.rows.values())} rows, {self.bytes / 1e6:.1f} MB, {self.seconds:.2f} s"
+                + (f", field view: {self.view}" if self.view else "")
+                + (f", what-if: {self.whatif_runs} runs of differing decisions" if self.whatif_runs is not None else ""))
 
 
 def _u32(c, a: int = 255) -> int:
@@ -52,8 +60,11 @@ class RerunSink:
 
     def __init__(self, rec: rr.RecordingStream, field: FieldGeometry = SPL2011, *,
                  robots: Optional[Iterable[int]] = None, threshold: Optional[float] = None,
-                 config: Any = None, flush_every: int = FLUSH_EVERY):
+                 config: Any = None, flush_every: int = FLUSH_EVERY, whatif: bool = False):
         self.rec = rec
+        self.whatif = whatif
+        self.runs: list[Run] = []                  # what-if: the runs of differing decisions
+        self.positions = Positions()               # for the field view's start
         self.field = field
         self.only = set(robots) if robots is not None else None
         self.threshold = draw.w_threshold(config, threshold)
@@ -153,9 +164,18 @@ class RerunSink:
 
     def finish(self) -> RrdSummary:
         self.flush()
+        if self.whatif:
+            send_runs(self)
+            self.summary.whatif_runs = len(self.runs)
         self._send_state_styles()
         self.summary.robots = tuple(sorted(self.cols))
         return self.summary
+
+    def field_view(self, scenario: Optional[str] = None, follow: Optional[int] = None) -> Bounds:
+        """Where the field view starts, from what was drawn (view.py); noted in the summary."""
+        b = field_view(self.field, self.positions, scenario, follow)
+        self.summary.view = b.kind
+        return b
 
     # ------------------------------------------------------------ truth
 
@@ -166,6 +186,7 @@ class RerunSink:
         fr, t = np.asarray(tr["frame"], np.int64), np.asarray(tr["t"], np.int64)
         ball = np.asarray(tr["ball"], np.float64).reshape(-1, 4)
         ok = np.isfinite(ball[:, 0])
+        self.positions.point(ball[ok, :2])
         self._send("field/truth/ball", fr, t, rr.Points2D.columns(
             positions=ball[ok, :2], colors=np.full(ok.sum(), _u32(draw.TRUTH_BALL), np.uint32),
             radii=np.full(ok.sum(), self.field.ball_radius_mm, np.float32)).partition(ok.astype(np.int32)))
@@ -174,6 +195,7 @@ class RerunSink:
         n = np.asarray(tr["n"], np.int32)
         if n.sum():
             rob = np.asarray(tr["rob"], np.float64).reshape(-1, 3)
+            self.positions.point(rob[:, :2])
             self._send("field/truth/robots", fr, t, rr.Points2D.columns(
                 positions=rob[:, :2], labels=tr["lab"], colors=np.asarray(tr["col"], np.uint32)).partition(n))
             self._send("field/truth/robots/heading", fr, t, rr.Arrows2D.columns(
@@ -181,18 +203,23 @@ class RerunSink:
                 colors=np.asarray(tr["col"], np.uint32)).partition(n))
             if "field/truth/robots" not in self._styled:
                 self._styled.add("field/truth/robots")
-                self._static("field/truth/robots", rr.Points2D.from_fields(radii=120.0, show_labels=False))
-                self._static("field/truth/robots/heading", rr.Arrows2D.from_fields(radii=15.0))
+                # under the estimated poses (draw order 5): truth is the reference, not the subject
+                self._static("field/truth/robots", rr.Points2D.from_fields(radii=120.0, show_labels=False,
+                                                                           draw_order=4.5))
+                self._static("field/truth/robots/heading", rr.Arrows2D.from_fields(radii=15.0, draw_order=4.5))
         if "field/truth/ball/velocity" not in self._styled:
             self._styled.add("field/truth/ball/velocity")
+            self._static("field/truth/ball", rr.Points2D.from_fields(draw_order=11.0))
             self._static("field/truth/ball/velocity", rr.Arrows2D.from_fields(
-                colors=_u32(draw.TRUTH_BALL, 160), radii=8.0))
+                colors=_u32(draw.TRUTH_BALL, 160), radii=8.0, draw_order=11.0))
         for v in tr.values():
             v.clear()
 
     # ------------------------------------------------------------ per robot
 
     def _send_robot(self, a: RobotArrays) -> None:
+        self.positions.robot(a.robot, a.pose[a.has_pose, :2])
+        self.positions.point(a.est_field[a.ball_valid])
         send_robot(self, a)
 
     def _changes(self, key: tuple, values: list) -> np.ndarray:
@@ -216,9 +243,9 @@ class RerunSink:
         send_state_styles(self)
 
 
-def make_sink(rec, results, field, robots, threshold, config, flush_every) -> RerunSink:
+def make_sink(rec, results, field, robots, threshold, config, flush_every, whatif: bool = False) -> RerunSink:
     sink = RerunSink(rec, field, robots=robots, threshold=threshold, config=config,
-                     flush_every=flush_every)
+                     flush_every=flush_every, whatif=whatif)
     for res in results:
         sink.add(res)
     return sink
