@@ -14,6 +14,7 @@ from pathlib import Path
 
 from offnao.pipeline import open_replay, preset
 from replay.io.annotate import AnnotatedWriter
+from replay.io.reader import read_metadata
 
 PENALTY_SHOTS = 5
 MATCH_MINUTES = 0.5
@@ -28,7 +29,9 @@ def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     ann.close()
     rep, summary, results = done.check, done.summary, done.results
     rrd = out / f"{stem}.rrd"
-    write_rrd(results, rrd, recording_name=stem, config=rp.config, field=rp.config.behaviour.geometry)
+    scenario = read_metadata(log).get("offnao", {}).get("scenario")     # the field view starts there
+    write_rrd(results, rrd, recording_name=stem, config=rp.config, field=rp.config.behaviour.geometry,
+              scenario=scenario)
     d = {"log": str(log), "rrd": str(rrd), "annotated": str(out / f"{stem}.annotated.mcap"),
          "replay": summary.to_dict(), "check_ok": rep.passed, "check": rep.summary()}
     if video:
