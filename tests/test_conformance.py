@@ -1,5 +1,7 @@
 """The MCAP conformance suite (every valid layout): our reader and `offnao info` read each
-file and find exactly the messages listed in the `.json` beside it.
+file and find exactly the messages listed in the `.json` beside it. The reader is run on
+both of its paths: mcap's (``fast=False``) and the lean one, which must take every chunk
+of the chunked files itself.
 
 The files are a peer's test data, read in place from ../shared/mcap-conformance."""
 
@@ -57,10 +59,20 @@ def test_the_whole_suite_is_there():
     assert sum(len(expected(p)["messages"]) for p in FILES) == 1768
 
 
+def chunked(path: Path) -> bool:
+    """The suite names its variants by feature: ``ch`` is a chunked file."""
+    return "ch" in path.stem.split("-")[1:]
+
+
+def test_the_suite_has_both_layouts():
+    assert sum(map(chunked, FILES)) == 308 and len(FILES) - sum(map(chunked, FILES)) == 108
+
+
+@pytest.mark.parametrize("fast", [False, True], ids=["mcap", "fast"])
 @pytest.mark.parametrize("path", FILES, ids=IDS)
-def test_reader_yields_exactly_the_listed_messages(path):
+def test_reader_yields_exactly_the_listed_messages(path, fast):
     exp = expected(path)
-    reader = LogReader(path)
+    reader = LogReader(path, fast=fast)
     msgs = list(reader)
     # the reader yields log-time order; equal times keep file order (a stable sort)
     want = sorted(exp["messages"], key=lambda m: m[1])
@@ -74,6 +86,11 @@ def test_reader_yields_exactly_the_listed_messages(path):
     assert st.attachments == exp["Attachment"]
     assert len(st.metadata) == exp["Metadata"]
     assert set(st.schemas) == exp["schemas"]
+    if fast:  # the lean walk took every chunk (there is a chunk when there is a message)
+        assert reader.chunks["mcap"] == reader.chunks["skipped"] == 0
+        assert (reader.chunks["fast"] > 0) == (chunked(path) and bool(want))
+    else:
+        assert reader.chunks == {"fast": 0, "mcap": 0, "skipped": 0}
 
 
 @pytest.mark.parametrize("path", FILES, ids=IDS)

@@ -3,6 +3,13 @@
 The reader streams any valid MCAP layout (chunked or not, with or without summary,
 indexes or statistics), recovers what precedes a truncation, and yields typed records in log-time order; it never
 holds a whole log in memory.
+
+Two paths read the same messages with the same statistics: mcap's (``fast=False``: every
+record an mcap object) and the lean one (``fast=True``, the default; ``OFFNAO_FAST_READ=0``
+turns it off), which walks each chunk's messages with ``struct`` (``replay.io.fastmcap``),
+decodes them with one typed decoder per channel, and skips, through the message index,
+chunks that hold nothing the read keeps (in a file whose data-section CRC matches). It
+hands anything unusual back to mcap's path.
 """
 
 from __future__ import annotations
@@ -11,18 +18,20 @@ import heapq
 import os
 import re
 import struct
+from collections import deque
 from dataclasses import dataclass, field
 from typing import IO, Iterable, Iterator, Optional
 
 import msgspec
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from replay.core import records as r
 from replay.core import topics as tp
 from replay.core.errors import LogError
+from replay.io import fastmcap
 from replay.io.writer import PathLike
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -31,9 +40,10 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 # ------------------------------------------------------------------ reading
 
 
-@dataclass(frozen=True, slots=True)
-class LogMessage:
-    """One message as read: its topic, time, and typed record (None unless status is ok)."""
+class LogMessage(msgspec.Struct, frozen=True, gc=False):
+    """One message as read: its topic, time, and typed record (None unless status is ok).
+
+    A frozen msgspec Struct (built in a tenth of the time of a frozen dataclass)."""
 
     topic: str
     log_time_ns: int
@@ -121,18 +131,22 @@ def _expand_chunks(records: Iterable) -> Iterator:
         if not isinstance(rec, Chunk):
             yield rec
             continue
-        declared = None
-        if rec.compression == "lz4":
-            import lz4.frame
-            declared = lz4.frame.get_frame_info(rec.data).get("content_size") or None
-        elif rec.compression == "zstd":
-            import zstandard
-            declared = zstandard.frame_content_size(rec.data)
-            declared = None if declared < 0 else declared
-        if declared is not None and declared != rec.uncompressed_size:
-            raise _CorruptChunk(f"chunk at log time {rec.message_start_time} says "
-                                f"{rec.uncompressed_size} bytes uncompressed, its data {declared}")
+        _check_size(rec)
         yield from breakup_chunk(rec, validate_crc=False)
+
+
+def _check_size(rec: Chunk) -> None:
+    declared = None
+    if rec.compression == "lz4":
+        import lz4.frame
+        declared = lz4.frame.get_frame_info(rec.data).get("content_size") or None
+    elif rec.compression == "zstd":
+        import zstandard
+        declared = zstandard.frame_content_size(rec.data)
+        declared = None if declared < 0 else declared
+    if declared is not None and declared != rec.uncompressed_size:
+        raise _CorruptChunk(f"chunk at log time {rec.message_start_time} says "
+                            f"{rec.uncompressed_size} bytes uncompressed, its data {declared}")
 
 
 class _Bounded:
@@ -161,6 +175,13 @@ class _Bounded:
         return self._f.read(left if n is None or n < 0 or n > left else n)
 
 
+_OK, _SKIP, _UNKNOWN, _MISMATCH = range(4)  # what a channel's messages become (LogReader._plan)
+
+
+def _fast_default() -> bool:
+    return os.environ.get("OFFNAO_FAST_READ", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
 class LogReader:
     """Typed, log-time-ordered messages of one log, streamed.
 
@@ -168,18 +189,25 @@ class LogReader:
     topics such as /game are always kept); ``start_ns``/``end_ns``: a half-open time range.
     Out-of-order messages are put back in order within a window of ``reorder_window``
     messages; later stragglers are yielded anyway and counted in ``stats.non_monotonic``.
+    ``fast``: the lean message path (module docstring); None takes ``$OFFNAO_FAST_READ``
+    (on unless "0"). Both paths yield the same messages and statistics; ``chunks`` counts
+    how the lean one took each chunk.
     """
 
     def __init__(self, path: PathLike, *, topics: Optional[Iterable[str]] = None,
                  robots: Optional[Iterable[int]] = None, start_ns: Optional[int] = None,
-                 end_ns: Optional[int] = None, reorder_window: int = 4096) -> None:
+                 end_ns: Optional[int] = None, reorder_window: int = 4096,
+                 fast: Optional[bool] = None) -> None:
         self.path = str(path)
         self.topics = set(topics) if topics is not None else None
         self.robots = set(robots) if robots is not None else None
         self.start_ns = start_ns
         self.end_ns = end_ns
         self.reorder_window = reorder_window
+        self.fast = _fast_default() if fast is None else bool(fast)
         self.stats = ReadStats()
+        # chunks read by the lean walk, handed to mcap's breakup_chunk, skipped unread
+        self.chunks = {"fast": 0, "mcap": 0, "skipped": 0}
         try:
             with open(self.path, "rb") as f:
                 _check_magic(f, self.path)
@@ -187,7 +215,9 @@ class LogReader:
             raise LogError(f"{self.path}: cannot open ({e.strerror or e})") from None
 
     # -- raw records --------------------------------------------------------------------
-    def _records(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    def _records(self) -> Iterator:
+        """(schema, channel, message) triples in file order; on the lean path also lists of
+        LogMessages already typed (one per chunk)."""
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         with open(self.path, "rb") as raw:
@@ -195,15 +225,28 @@ class LogReader:
             start, jumped = self._seek_start(f, schemas, channels)
             if jumped and f.tell() >= f.size:  # every message is before start_ns
                 return
-            reader = StreamReader(f, skip_magic=jumped, emit_chunks=True)
-            latest = -1
+            self._latest = -1
+            if self.fast:
+                self._start, self._schemas, self._channels = start, schemas, channels
+                self._plans: dict[int, tuple] = {}
+                self._defs = 0  # bumped by every Schema and Channel record: plans depend on them
+                self._skippable = self._skip_plan(f)
+                reader = fastmcap.LeanStreamReader(f, skip_magic=jumped, emit_chunks=True)
+                records = self._expand_fast(reader)
+            else:
+                reader = StreamReader(f, skip_magic=jumped, emit_chunks=True)
+                records = _expand_chunks(reader.records)
             try:
-                for rec in _expand_chunks(reader.records):
-                    if isinstance(rec, Schema):
+                for rec in records:
+                    if rec.__class__ is list:
+                        yield rec
+                    elif isinstance(rec, Schema):
                         schemas[rec.id] = rec
                         self.stats.schemas[rec.name] = rec.encoding
+                        self._new_definition()
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec
+                        self._new_definition()
                     elif isinstance(rec, Message):
                         ch = channels.get(rec.channel_id)
                         if ch is None:
@@ -211,10 +254,10 @@ class LogReader:
                             continue
                         if start is not None and rec.log_time < start:
                             continue
-                        if rec.log_time < latest:
+                        if rec.log_time < self._latest:
                             self.stats.out_of_order += 1
                         else:
-                            latest = rec.log_time
+                            self._latest = rec.log_time
                         yield schemas.get(ch.schema_id), ch, rec
                     elif isinstance(rec, Metadata):
                         self.stats.metadata[rec.name] = dict(rec.metadata)
@@ -243,6 +286,11 @@ class LogReader:
                         return
                     raise LogError(f"{self.path}: corrupt chunk ({_describe(e)})") from None
                 raise
+
+    def _new_definition(self) -> None:
+        if self.fast:
+            self._defs += 1
+            self._plans.clear()
 
     def _ends_mid_record(self, f) -> bool:
         """Heuristic: a cut file has no footer magic at its end."""
@@ -298,6 +346,243 @@ class LogReader:
         f.seek(first.chunk_start_offset)
         return self.start_ns, True
 
+    # -- the lean path ------------------------------------------------------------------
+    def _expand_fast(self, reader: fastmcap.LeanStreamReader) -> Iterator:
+        """The records of ``reader`` with each chunk replaced by a list of typed messages
+        (or, where the lean walk does not go, by the records mcap's breakup_chunk finds). A
+        chunk that may hold nothing this read keeps is held until its message index records
+        have been read; they decide whether it is skipped."""
+        it = iter(reader.records)
+        held: Optional[tuple[Chunk, object, list]] = None
+        while True:
+            try:
+                rec = next(it)
+            except StopIteration:
+                if held is not None:
+                    yield from self._chunk(held[0])
+                return
+            except Exception:
+                if held is not None:  # the chunk was whole: mcap's path reads it before failing
+                    reader.keep_indexes = False
+                    yield from self._chunk(held[0])
+                raise
+            if held is not None:
+                if isinstance(rec, MessageIndex):
+                    held[2].append(rec)
+                    continue
+                reader.keep_indexes = False
+                chunk, ci, indexes = held
+                held = None
+                if not self._skip(ci, indexes):
+                    yield from self._chunk(chunk)
+            if isinstance(rec, Chunk):
+                _check_size(rec)
+                ci = self._may_skip(rec, reader.chunk_offset) if self._skippable else None
+                if ci is not None:
+                    held = (rec, ci, [])
+                    reader.keep_indexes = True
+                    continue
+                yield from self._chunk(rec)
+            else:
+                yield rec
+
+    def _chunk(self, chunk: Chunk) -> Iterator:
+        data = fastmcap.chunk_bytes(chunk)
+        items = fastmcap.frame(data) if data is not None else None
+        if items is None:
+            self.chunks["mcap"] += 1
+            yield from breakup_chunk(chunk, validate_crc=False)
+            return
+        self.chunks["fast"] += 1
+        batch = self._batch(data, items)
+        if batch:
+            yield batch
+
+    def _plan(self, ch: Channel) -> tuple:
+        """What ``_typed`` does with every message of a channel, decided once: (kind, topic,
+        robot, schema name, then the decoder, or the problem, or the schema's data, encoding
+        and the channel's message encoding)."""
+        schema = self._schemas.get(ch.schema_id)
+        topic = ch.topic
+        info = tp.parse(topic)
+        robot = info.robot if info else None
+        if self.topics is not None and topic not in self.topics:
+            return (_SKIP, topic, robot, "", None, "", "")
+        if self.robots is not None and robot is not None and robot not in self.robots:
+            return (_SKIP, topic, robot, "", None, "", "")
+        name = schema.name if schema else ""
+        rtype = r.BY_SCHEMA_NAME.get(name)
+        if info is None or rtype is None:
+            return (_UNKNOWN, topic, robot, name, bytes(schema.data) if schema else b"",
+                    schema.encoding if schema else "", ch.message_encoding)
+        if rtype is not info.record_type:
+            return (_MISMATCH, topic, robot, name,
+                    f"{topic}: schema {name}, expected {r.schema_name(info.record_type)}", "", "")
+        dec = _DECODERS.get(rtype)
+        if dec is None:
+            dec = _DECODERS[rtype] = msgspec.json.Decoder(rtype)
+        return (_OK, topic, robot, name, dec.decode, "", "")
+
+    def _batch(self, data: bytes, items: list) -> list[LogMessage]:
+        """The typed messages of one chunk's records (``fastmcap.frame``): what ``_records``
+        and ``_typed`` make of them, in the same order, with the same statistics."""
+        out: list[LogMessage] = []
+        append = out.append
+        make = LogMessage
+        stats = self.stats
+        schemas, channels, plans = self._schemas, self._channels, self._plans
+        lo = -1 if self._start is None else self._start      # log times are u64: -1 keeps all
+        hi = 1 << 64 if self.end_ns is None else self.end_ns
+        ok, skipped, unknown = _OK, _SKIP, _UNKNOWN
+        latest = self._latest
+        late = 0
+        unpack = fastmcap.MESSAGE_FIELDS.unpack_from
+        at = fastmcap.MESSAGE_DATA
+        view = memoryview(data)
+        for pos in items:
+            if pos.__class__ is not int:  # a Schema or Channel record inside the chunk
+                if isinstance(pos, Schema):
+                    schemas[pos.id] = pos
+                    stats.schemas[pos.name] = pos.encoding
+                else:
+                    channels[pos.id] = pos
+                self._new_definition()
+                continue
+            length, cid, _, t = unpack(data, pos + 1)
+            plan = plans.get(cid)
+            if plan is None:
+                ch = channels.get(cid)
+                if ch is None:
+                    self._invalid(f"message on undeclared channel {cid}")
+                    continue
+                plan = plans[cid] = self._plan(ch)
+            if t < lo:
+                continue
+            if t < latest:
+                late += 1
+            else:
+                latest = t
+            kind, topic, robot, name, arg, enc, menc = plan
+            if kind == skipped or t >= hi:
+                continue
+            a = pos + at
+            b = pos + 9 + length
+            if kind == ok:
+                try:
+                    append(make(topic, t, arg(view[a:b]), "ok", robot, name))
+                except msgspec.DecodeError as e:  # ValidationError included
+                    append(self._failed(e, topic, t, robot, name, data[a:b]))
+            elif kind == unknown:
+                stats.unknown_topics[topic] = stats.unknown_topics.get(topic, 0) + 1
+                append(make(topic, t, None, "unknown", robot, name, data=data[a:b], schema_data=arg,
+                            schema_encoding=enc, message_encoding=menc))
+            else:
+                self._invalid(arg)
+                append(make(topic, t, None, "invalid", robot, name, problem=arg))
+        stats.out_of_order += late
+        self._latest = latest
+        return out
+
+    # chunk skipping: a chunk none of whose messages this read keeps is not decompressed. Its
+    # message index records (parsed by mcap) stand in for its messages in the statistics
+    # (out-of-order counts); the summary stands in for its Schema and Channel records, so
+    # a chunk is skipped only once every schema and channel the summary lists has been
+    # declared; and only in a file whose data-section CRC matches (damage in a skipped chunk
+    # would go unnoticed). Skipping pays where reading the index costs less than
+    # decompressing the chunk: few messages, or large ones (images).
+    # (measured on the 2-core machine of docs/performance.md, in ns)
+    _SKIP_NS = 20_000         # holding a chunk and checking its index: a fixed part
+    _INDEX_NS = 2000          # and mcap's parse of each message index entry or record
+    _CHUNK_NS = 5000          # reading a chunk: a fixed part, a part per uncompressed byte
+    _BYTE_NS = 2.5
+    _MESSAGE_NS = 300         # and the lean walk's cost per unkept message
+
+    def _skip_plan(self, f) -> Optional[dict]:
+        """The chunks worth holding for a skip, by file offset, from a complete summary;
+        None when there is nothing to skip (no filter, no summary, nothing cheap enough)."""
+        if self.topics is None and self.robots is None and self.end_ns is None:
+            return None
+        at = f.tell()
+        try:
+            summary = SeekingReader(f).get_summary()
+        except Exception:  # noqa: BLE001 - no usable summary: no skipping
+            summary = None
+        finally:
+            f.seek(at)
+        if summary is None or not summary.chunk_indexes:
+            return None
+        by_offset = {ci.chunk_start_offset: ci for ci in summary.chunk_indexes}
+        if len(by_offset) != len(summary.chunk_indexes):
+            return None
+        used = {cid for ci in summary.chunk_indexes for cid in ci.message_index_offsets}
+        if not used <= set(summary.channels) or any(
+                ch.schema_id and ch.schema_id not in summary.schemas for ch in summary.channels.values()):
+            return None
+        out = {}
+        for off, ci in by_offset.items():
+            k = len(ci.message_index_offsets)
+            n = max(0, (ci.message_index_length - 15 * k) // 16)
+            if k and self._SKIP_NS + self._INDEX_NS * (n + k) < (
+                    self._CHUNK_NS + self._BYTE_NS * ci.uncompressed_size + self._MESSAGE_NS * n):
+                out[off] = ci
+        if not out or not fastmcap.data_section_intact(f):
+            return None
+        self._summary = summary
+        self._declared_at = -1  # self._defs when every summary record was last seen declared
+        return out
+
+    def _may_skip(self, chunk: Chunk, offset: int):
+        """The chunk's index when it says nothing in this chunk is kept, else None."""
+        ci = self._skippable.get(offset)
+        if ci is None or ci.compression != chunk.compression or ci.uncompressed_size != chunk.uncompressed_size \
+                or ci.message_start_time != chunk.message_start_time or ci.message_end_time != chunk.message_end_time:
+            return None
+        if self._declared_at != self._defs:
+            s = self._summary
+            if any(self._schemas.get(i) != x for i, x in s.schemas.items()) or any(
+                    self._channels.get(i) != x for i, x in s.channels.items()):
+                return None
+            self._declared_at = self._defs
+        if all(self._kept(cid, ci.message_start_time) is False for cid in ci.message_index_offsets):
+            return ci
+        return None
+
+    def _kept(self, cid: int, t: int) -> Optional[bool]:
+        """False when no message of channel ``cid`` at or after ``t`` is kept; None when
+        the channel is not declared."""
+        ch = self._channels.get(cid)
+        if ch is None:
+            return None
+        plan = self._plans.get(cid)
+        if plan is None:
+            plan = self._plans[cid] = self._plan(ch)
+        return not (plan[0] == _SKIP or (self.end_ns is not None and t >= self.end_ns))
+
+    def _skip(self, ci, indexes: list[MessageIndex]) -> bool:
+        """Skip a held chunk if its message index records agree with its chunk index and say
+        that nothing in it is kept; count its messages as ``_records`` would have."""
+        ids = [mi.channel_id for mi in indexes]
+        if len(set(ids)) != len(ids) or set(ids) != set(ci.message_index_offsets) or \
+                sum(15 + 16 * len(mi.records) for mi in indexes) != ci.message_index_length:
+            return False
+        entries = sorted((off, t, mi.channel_id) for mi in indexes for t, off in mi.records)
+        if len({e[0] for e in entries}) != len(entries) or any(
+                not ci.message_start_time <= t <= ci.message_end_time or self._kept(cid, t) is not False
+                for _, t, cid in entries):
+            return False
+        start, latest, late = self._start, self._latest, 0
+        for _, t, _ in entries:  # file order, as _records counts them
+            if start is not None and t < start:
+                continue
+            if t < latest:
+                late += 1
+            else:
+                latest = t
+        self.stats.out_of_order += late
+        self._latest = latest
+        self.chunks["skipped"] += 1
+        return True
+
     # -- typed messages -------------------------------------------------------------------
     def _invalid(self, problem: str) -> None:
         self.stats.invalid += 1
@@ -329,42 +614,80 @@ class LogReader:
             return LogMessage(record=None, status="invalid", problem=problem, **common)
         try:
             rec = decode(rtype, msg.data)
-        except msgspec.ValidationError as e:
-            if "got `null`" in str(e):
-                self.stats.null_numbers += 1
-            problem = f"{topic}@{msg.log_time}: {e}"
-            self._invalid(problem)
-            return LogMessage(record=None, status="invalid", problem=problem, **common)
-        except msgspec.DecodeError as e:
-            problem = f"{topic}@{msg.log_time}: {e}"
-            if _NON_JSON_NUMBER.search(msg.data):  # a foreign writer's NaN / Infinity
-                self.stats.null_numbers += 1
-                problem += " (NaN or Infinity is not a JSON number)"
-            self._invalid(problem)
-            return LogMessage(record=None, status="invalid", problem=problem, **common)
+        except msgspec.DecodeError as e:  # ValidationError included
+            return self._failed(e, topic, msg.log_time, robot, name, msg.data)
         return LogMessage(record=rec, status="ok", **common)
 
+    def _failed(self, e: msgspec.DecodeError, topic: str, t: int, robot: Optional[int], name: str,
+                data: bytes) -> LogMessage:
+        """The invalid message a decoding error makes, counted."""
+        problem = f"{topic}@{t}: {e}"
+        if isinstance(e, msgspec.ValidationError):
+            if "got `null`" in str(e):
+                self.stats.null_numbers += 1
+        elif _NON_JSON_NUMBER.search(data):  # a foreign writer's NaN / Infinity
+            self.stats.null_numbers += 1
+            problem += " (NaN or Infinity is not a JSON number)"
+        self._invalid(problem)
+        return LogMessage(topic=topic, log_time_ns=t, record=None, status="invalid", robot=robot,
+                          schema_name=name, problem=problem)
+
     def __iter__(self) -> Iterator[LogMessage]:
-        heap: list[tuple[int, int, LogMessage]] = []
+        # Messages wait in ``buf`` while they come in log-time order (the common case; the
+        # oldest is on the left, and it is the heap's minimum): the first one out of order
+        # turns the buffer into the heap. ``stats.messages`` counts what entered either.
+        window = self.reorder_window
+        stats = self.stats
+        typed = self._typed
+        buf: deque[LogMessage] = deque()
+        append, popleft = buf.append, buf.popleft
+        heap: Optional[list[tuple[int, int, LogMessage]]] = None
+        full = False
+        tail = -1
+        out = None
         last = None
         n = 0
-        for schema, ch, msg in self._records():
-            lm = self._typed(schema, ch, msg)
-            if lm is None:
-                continue
-            self.stats.messages += 1
-            n += 1
-            heapq.heappush(heap, (lm.log_time_ns, n, lm))
-            if len(heap) > self.reorder_window:
-                t, _, out = heapq.heappop(heap)
-                if last is not None and t < last:
-                    self.stats.non_monotonic += 1
-                last = t if last is None else max(last, t)
-                yield out
+        for item in self._records():
+            if item.__class__ is list:
+                batch = item
+            else:
+                lm = typed(*item)
+                if lm is None:
+                    continue
+                batch = (lm,)
+            for lm in batch:
+                stats.messages += 1
+                t = lm.log_time_ns
+                if heap is None:
+                    if t >= tail:
+                        tail = t
+                        append(lm)
+                        if full:
+                            out = popleft()
+                            yield out
+                        elif len(buf) > window:
+                            full = True
+                            out = popleft()
+                            yield out
+                        continue
+                    last = None if out is None else out.log_time_ns  # the latest yielded
+                    heap = [(m.log_time_ns, i, m) for i, m in enumerate(buf)]  # sorted: a heap
+                    n = len(heap)
+                    buf.clear()
+                n += 1
+                heapq.heappush(heap, (t, n, lm))
+                if len(heap) > window:
+                    t, _, out = heapq.heappop(heap)
+                    if last is not None and t < last:
+                        stats.non_monotonic += 1
+                    last = t if last is None else max(last, t)
+                    yield out
+        while buf:
+            yield popleft()
         while heap:
             t, _, out = heapq.heappop(heap)
             if last is not None and t < last:
-                self.stats.non_monotonic += 1
+                stats.non_monotonic += 1
             last = t if last is None else max(last, t)
             yield out
 
