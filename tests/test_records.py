@@ -127,8 +127,9 @@ def _strategy(t: msgspec.inspect.Type) -> st.SearchStrategy:
     if isinstance(t, mi.BoolType):
         return st.booleans()
     if isinstance(t, mi.IntType):
-        return st.one_of(st.integers(-2 ** 63, 2 ** 64 - 1),
-                         st.sampled_from([0, -1, 2 ** 63 - 1, -2 ** 63, 2 ** 64 - 1]))
+        lo = -2 ** 63 if t.ge is None else t.ge
+        hi = 2 ** 64 - 1 if t.le is None else t.le
+        return st.one_of(st.integers(lo, hi), st.sampled_from([v for v in (0, -1, lo, hi) if lo <= v <= hi]))
     if isinstance(t, mi.StrType):
         return st.text(max_size=20)
     if isinstance(t, mi.BytesType):
@@ -146,6 +147,10 @@ def _strategy(t: msgspec.inspect.Type) -> st.SearchStrategy:
     raise TypeError(f"no strategy for {t!r}: extend tests/test_records.py")
 
 
+# fields whose type alone admits values the record refuses (RobotPose.__post_init__: cov is 3x3)
+_FIELDS = {(r.RobotPose, "cov"): st.lists(st.lists(_finite, min_size=3, max_size=3), min_size=3, max_size=3)}
+
+
 def record_strategy(cls: type) -> st.SearchStrategy:
     """Any valid instance of a record type; fields with a default are sometimes omitted."""
     info = msgspec.inspect.type_info(cls)
@@ -156,7 +161,7 @@ def record_strategy(cls: type) -> st.SearchStrategy:
         for f in info.fields:
             if not f.required and draw(st.booleans()):
                 continue  # let the default apply
-            kwargs[f.name] = draw(_strategy(f.type))
+            kwargs[f.name] = draw(_FIELDS.get((cls, f.name)) or _strategy(f.type))
         return cls(**kwargs)
 
     return build()
@@ -259,7 +264,7 @@ def test_writer_embeds_the_shipped_schema_text(tmp_path):
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(r.ALL_TYPES).flatmap(
     lambda t: st.tuples(st.just(t), record_strategy(t), st.integers(1, 6))),
-    st.integers(0, 2 ** 64 - 1)), min_size=0, max_size=30),
+    st.integers(0, 2 ** 63 - 1)), min_size=0, max_size=30),
     st.sampled_from([64, 1024, 256 * 1024]))
 def test_property_write_then_read_is_identity(items, chunk_size):
     fd, name = tempfile.mkstemp(suffix=".mcap")
@@ -281,6 +286,18 @@ def test_property_write_then_read_is_identity(items, chunk_size):
         assert reader.stats.invalid == 0 and reader.stats.non_monotonic == 0
     finally:
         os.unlink(name)
+
+
+def test_a_log_time_beyond_int64_is_an_invalid_message(tmp_path):
+    """MCAP's log time is unsigned; offnao's times (ticks, Rerun, video) are signed 64-bit."""
+    name = tmp_path / "late.mcap"
+    rec = r.MotionState(stance="sit")
+    with LogWriter(name) as w:
+        w.write("/robot/1/motion", rec, 2 ** 63 - 1)
+        w.write("/robot/1/motion", rec, 2 ** 63)
+    msgs, reader = read_all(str(name))
+    assert [(m.log_time_ns, m.status) for m in msgs] == [(2 ** 63 - 1, "ok"), (2 ** 63, "invalid")]
+    assert reader.stats.invalid == 1 and "beyond 2^63 - 1 ns" in reader.stats.invalid_examples[0]
 
 
 @given(st.sampled_from(r.ALL_TYPES).flatmap(record_strategy))
@@ -353,7 +370,8 @@ def _required_fields(rtype) -> list[str]:
 # a validator for the subset of draft 2020-12 these schemas use; it refuses any other
 # keyword so a schema that starts using one is noticed
 _KNOWN = {"$schema", "$defs", "$ref", "title", "description", "default", "type", "properties",
-          "required", "items", "enum", "anyOf", "contentEncoding"}  # contentEncoding: bytes as base64
+          "required", "items", "enum", "anyOf", "contentEncoding",  # contentEncoding: bytes as base64
+          "minimum", "maximum"}
 _TYPES = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}
 
 
@@ -375,6 +393,9 @@ def _validate(inst, sch, root) -> bool:
             return False
     elif t == "integer":
         if not (isinstance(inst, int) and not isinstance(inst, bool)):
+            return False
+    if t in ("number", "integer"):
+        if ("minimum" in sch and inst < sch["minimum"]) or ("maximum" in sch and inst > sch["maximum"]):
             return False
     elif t is not None and not isinstance(inst, _TYPES[t]):
         return False

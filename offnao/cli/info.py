@@ -30,5 +30,5 @@ def run(args) -> int:
         for line in d["warnings"]:
             warn(line)
     else:
-        print("\n".join(printable(line) for line in text.splitlines()))
+        print("\n".join(printable(line) for line in text.split("\n")))
     return 0

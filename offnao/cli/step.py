@@ -55,5 +55,5 @@ def run(args, stdin: TextIO = sys.stdin, stdout: TextIO = sys.stdout) -> int:
         out = st.command(text)
         if out is None:
             break
-        print("\n".join(printable(x) for x in out.splitlines()), file=stdout, flush=True)
+        print("\n".join(printable(x) for x in out.split("\n")), file=stdout, flush=True)
     return 0

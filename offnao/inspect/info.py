@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import defaultdict
 from typing import Any
 
+from offnao.errors import printable
 from replay.core import records as r
 from replay.core import topics as tp
 from replay.io.reader import LogReader
@@ -61,8 +62,12 @@ def log_info(path: str) -> dict[str, Any]:
     }
 
 
+_NAME = 100   # characters of a topic or schema name shown in a row (the rest is counted)
+
+
 def format_info(d: dict[str, Any]) -> str:
-    lines = [f"file:        {d['file']}"]
+    """The text report; every text taken from the log is escaped (one line per row)."""
+    lines = [f"file:        {printable(d['file'])}"]
     fv = d["format_version"]
     lines.append(f"format:      offnao log v{fv}" if fv else
                  f"format:      MCAP{' (offnao topics, no format metadata)' if d['offnao_log'] else ' (not an offnao log)'}")
@@ -75,15 +80,20 @@ def format_info(d: dict[str, Any]) -> str:
     lines.append(f"truth:       {'yes' if d['ground_truth'] else 'no'}")
     if d["topics"]:
         lines.append("topics:")
-        w = max(len(t["topic"]) for t in d["topics"])
+        # names from the log are escaped here (a newline in a topic must not start a row) and
+        # shortened, so one long name cannot push every row's figures off the line
+        names = {t["topic"]: printable(t["topic"], _NAME) for t in d["topics"]}
+        w = max(len(n) for n in names.values())
         for t in d["topics"]:
             rate = f"{t['rate_hz']:7.2f} Hz" if t["rate_hz"] else "        - "
             mark = "" if t["known"] else "  (unknown, kept)"
-            lines.append(f"  {t['topic']:<{w}}  {t['messages']:8d}  {rate}  {t['schema'] or '(no schema)'}{mark}")
+            schema = printable(t["schema"], _NAME) if t["schema"] else "(no schema)"
+            lines.append(f"  {names[t['topic']]:<{w}}  {t['messages']:8d}  {rate}  {schema}{mark}")
     if d["schemas"]:
-        lines.append("schemas:     " + ", ".join(f"{k or '(unnamed)'} [{v}]" for k, v in d["schemas"].items()))
+        lines.append("schemas:     " + ", ".join(f"{printable(k, _NAME) if k else '(unnamed)'} [{printable(v, _NAME)}]"
+                                               for k, v in d["schemas"].items()))
     if d["attachments"]:
         lines.append(f"attachments: {d['attachments']}")
     for wl in d["warnings"]:
-        lines.append(f"warning:     {wl}")
+        lines.append(f"warning:     {printable(wl)}")
     return "\n".join(lines)

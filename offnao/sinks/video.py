@@ -9,6 +9,7 @@ yuv420p, even dimensions, +faststart, so browsers play it.
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 import time
@@ -62,15 +63,25 @@ class FieldCanvas:
         self.cy = fh / 2 + self.scale * (ymin + ymax) / 2
         self.background = self._background()
 
+    # pixel coordinates are clipped to this many pixels off the canvas (OpenCV draws in int32
+    # with a few bits of shift; a far-off or huge estimate is drawn at the edge, not overflowed)
+    PX_LIMIT = 1 << 20
+
     def px(self, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, dtype=np.float64)
         out = np.empty(xy.shape, dtype=np.int32)
-        out[..., 0] = np.rint(self.cx + self.scale * xy[..., 0])
-        out[..., 1] = np.rint(self.cy - self.scale * xy[..., 1])
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = np.nan_to_num(np.rint(self.cx + self.scale * xy[..., 0]), nan=0.0)
+            v = np.nan_to_num(np.rint(self.cy - self.scale * xy[..., 1]), nan=0.0)
+        out[..., 0] = np.clip(u, -self.PX_LIMIT, self.PX_LIMIT)
+        out[..., 1] = np.clip(v, -self.PX_LIMIT, self.PX_LIMIT)
         return out
 
     def mm(self, length_mm: float, minimum: int = 1) -> int:
-        return max(minimum, int(round(length_mm * self.scale)))
+        v = length_mm * self.scale
+        if not math.isfinite(v):
+            return minimum
+        return max(minimum, int(round(min(v, self.PX_LIMIT))))
 
     def _background(self) -> np.ndarray:
         img = np.empty((self.height, self.width, 3), np.uint8)

@@ -12,9 +12,13 @@ missing or mistyped required field.
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 import msgspec
+
+# Every integer a log carries fits in 64 bits signed, as MCAP's and Rerun's times do: a larger
+# one makes the message invalid (counted and reported), not an overflow in a sink.
+Int64 = Annotated[int, msgspec.Meta(ge=-(2 ** 63), le=2 ** 63 - 1)]
 
 FORMAT_VERSION = "2"   # v2: the intercept point named by frame, penalties, images, logs of other teams' filters
 
@@ -45,7 +49,7 @@ class Record(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=False):
 class VisionBall(Record, frozen=True):
     """One camera frame's ball detection; it defines the robot's tick."""
 
-    frame: int
+    frame: Int64
     seen: bool
     distance_mm: Optional[float] = None
     heading_rad: Optional[float] = None
@@ -77,6 +81,12 @@ class RobotPose(Record, frozen=True):
     theta_rad: float
     cov: Matrix
 
+    def __post_init__(self) -> None:
+        # decoding a log turns this into an invalid message (counted, reported), not a crash
+        # or a silent 0 in the team ball's variance further on
+        if len(self.cov) != 3 or any(len(row) != 3 for row in self.cov):
+            raise ValueError(f"cov must be 3x3, not {len(self.cov)} rows of {[len(row) for row in self.cov][:4]}")
+
 
 class MotionState(Record, frozen=True):
     stance: Stance
@@ -85,16 +95,16 @@ class MotionState(Record, frozen=True):
 class TeamPacket(Record, frozen=True):
     """A teammate's broadcast ball, as received (field frame)."""
 
-    sender: int
+    sender: Int64
     ball_x_mm: float
     ball_y_mm: float
     ball_var_mm2: float
-    sent_ns: int
+    sent_ns: Int64
 
 
 class RobotInfo(Record, frozen=True):
-    player: int
-    team: int
+    player: Int64
+    team: Int64
     role: Role
 
 
@@ -117,8 +127,8 @@ class CameraImage(Record, frozen=True):
     """One camera image, compressed (``encoding`` "jpeg"); the log time is its capture time."""
 
     camera: Camera
-    width: int
-    height: int
+    width: Int64
+    height: Int64
     encoding: str
     data: bytes
 
@@ -136,7 +146,7 @@ class TheirBall(Record, frozen=True):
     vx_mm_s: float
     vy_mm_s: float
     confidence: float
-    hypotheses: int = 1
+    hypotheses: Int64 = 1
 
 
 class TheirMotion(Record, frozen=True):
@@ -162,7 +172,7 @@ class TruthRobot(Record, frozen=True):
     y_mm: float
     theta_rad: float
     stance: Optional[Stance] = None
-    team: Optional[int] = None  # 0 ours, 1 the opponents
+    team: Optional[Int64] = None  # 0 ours, 1 the opponents
 
 
 # ---------------------------------------------------------------- outputs
@@ -179,7 +189,7 @@ class ModeEstimate(Record, frozen=True):
 
 
 class BallEstimate(Record, frozen=True):
-    frame: int
+    frame: Int64
     mode: Mode
     weight: float
     x_mm: float
@@ -190,7 +200,7 @@ class BallEstimate(Record, frozen=True):
     moving: ModeEstimate
     stationary: ModeEstimate
     seen: bool
-    frames_since_seen: int
+    frames_since_seen: Int64
     field_x_mm: float
     field_y_mm: float
     valid: bool = True
@@ -198,11 +208,11 @@ class BallEstimate(Record, frozen=True):
 
 
 class TeamBall(Record, frozen=True):
-    frame: int
+    frame: Int64
     x_mm: float
     y_mm: float
     var_mm2: float
-    contributors: list[int]
+    contributors: list[Int64]
     valid: bool = True
 
 
@@ -224,7 +234,7 @@ class HeadCommand(Record, frozen=True):
 
 
 class GoalieDecision(Record, frozen=True):
-    frame: int
+    frame: Int64
     state: str
     action: Action
     reason: str
@@ -239,7 +249,7 @@ class GoalieDecision(Record, frozen=True):
     rel_intercept_y_mm: Optional[float] = None
     field_intercept_x_mm: Optional[float] = None
     field_intercept_y_mm: Optional[float] = None
-    confirm_frames: int = 0
+    confirm_frames: Int64 = 0
     kick: Optional[str] = None
     # for the nearest block that did not happen, each condition of §4.1.4 with ✓/✗ (ours;
     # behaviour/whynot.py); "" when a block was taken or none was considered

@@ -97,6 +97,7 @@ class ReadStats:
 
 
 _DECODERS: dict[type, msgspec.json.Decoder] = {}
+_MAX_TIME_NS = 2 ** 63 - 1
 _NON_JSON_NUMBER = re.compile(rb'[:\[,]\s*-?(?:NaN|Infinity)\s*[,\]}]')
 
 
@@ -468,9 +469,12 @@ class LogReader:
             a = pos + at
             b = pos + 9 + length
             if kind == ok:
+                if t > _MAX_TIME_NS:
+                    append(self._too_late(topic, t, robot, name))
+                    continue
                 try:
                     append(make(topic, t, arg(view[a:b]), "ok", robot, name))
-                except msgspec.DecodeError as e:  # ValidationError included
+                except (msgspec.DecodeError, RecursionError) as e:  # ValidationError included
                     append(self._failed(e, topic, t, robot, name, data[a:b]))
             elif kind == unknown:
                 stats.unknown_topics[topic] = stats.unknown_topics.get(topic, 0) + 1
@@ -612,18 +616,31 @@ class LogReader:
             problem = f"{topic}: schema {name}, expected {r.schema_name(info.record_type)}"
             self._invalid(problem)
             return LogMessage(record=None, status="invalid", problem=problem, **common)
+        if msg.log_time > _MAX_TIME_NS:
+            return self._too_late(topic, msg.log_time, robot, name)
         try:
             rec = decode(rtype, msg.data)
-        except msgspec.DecodeError as e:  # ValidationError included
+        except (msgspec.DecodeError, RecursionError) as e:  # ValidationError included
             return self._failed(e, topic, msg.log_time, robot, name, msg.data)
         return LogMessage(record=rec, status="ok", **common)
 
-    def _failed(self, e: msgspec.DecodeError, topic: str, t: int, robot: Optional[int], name: str,
+    def _too_late(self, topic: str, t: int, robot: Optional[int], name: str) -> LogMessage:
+        """MCAP's log time is unsigned 64-bit; offnao's times (ticks, Rerun, video) are signed."""
+        problem = f"{topic}@{t}: log time beyond 2^63 - 1 ns (the year 2262)"
+        self._invalid(problem)
+        return LogMessage(topic=topic, log_time_ns=t, record=None, status="invalid", robot=robot,
+                          schema_name=name, problem=problem)
+
+    def _failed(self, e: Exception, topic: str, t: int, robot: Optional[int], name: str,
                 data: bytes) -> LogMessage:
         """The invalid message a decoding error makes, counted."""
-        problem = f"{topic}@{t}: {e}"
+        if isinstance(e, RecursionError):      # e.g. an unknown field nested thousands deep
+            problem = f"{topic}@{t}: nested too deeply to decode"
+        else:
+            problem = f"{topic}@{t}: {e}"
         if isinstance(e, msgspec.ValidationError):
-            if "got `null`" in str(e):
+            # a null number is a field's (`... - at `$.x``); a null body is not a number
+            if "got `null`" in str(e) and "at `$" in str(e):
                 self.stats.null_numbers += 1
         elif _NON_JSON_NUMBER.search(data):  # a foreign writer's NaN / Infinity
             self.stats.null_numbers += 1

@@ -49,6 +49,13 @@ def _shapes(path: str, send, fr, t, rows: np.ndarray, strips: np.ndarray, faint:
 
 
 def send_robot(sink, a: RobotArrays) -> None:
+    # Rerun stores positions as float32: a coordinate beyond its range (a hostile or broken
+    # log's 1e308) becomes infinite, drawn nowhere, without numpy's overflow warning
+    with np.errstate(over="ignore", invalid="ignore"):
+        _send_robot(sink, a)
+
+
+def _send_robot(sink, a: RobotArrays) -> None:
     send_camera(sink, a)
     rid = a.robot
     fr, t = a.frame, a.time_ns

@@ -60,6 +60,9 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+MAX_GAP_NS = 10_000_000_000   # (ours) a longer silence is not a recording: no ticks are synthesised in it
+
+
 class CumulativeOdometry:
     """The odometry rule: readings are cumulative since motion started, and go back to 0 when
     the robot is stiffened again. A step back larger than the profile's ``reset_jump_mm`` or
@@ -157,7 +160,8 @@ class RobotBag:
         """The bag's first and last receive times (its index: no pass over the data)."""
         try:
             rd = self.src.reader
-            return int(rd.start_time), int(rd.end_time) - 1
+            # sqlite stores signed stamps: a negative one is corrupt (skipped by the source)
+            return max(0, int(rd.start_time)), max(0, int(rd.end_time)) - 1
         except Exception:  # noqa: BLE001 - an empty bag has no times
             return 0, -1
 
@@ -212,8 +216,30 @@ class RobotBag:
         else:
             cams = max(1, len(set(self.p.vision.cameras.values())))
             period = 1e9 / (self.p.vision.fps_per_camera * cams)
-            plan = tk.synthesise(dets, self.first_ns, self.last_ns, period)
+            plan = []
+            for a, b in self._recording_spans():
+                plan += tk.synthesise([d for d in dets if a <= d.time_ns <= b], a, b, period)
         return plan
+
+    def _recording_spans(self) -> list[tuple[int, int]]:
+        """The stretches the robot was recording: its input messages with no gap over
+        MAX_GAP_NS between them. No camera frame is synthesised inside a longer gap (a robot
+        switched off, or one message with a stamp far from the rest), only noted."""
+        times = sorted(t for _tp, _ty, t, _d in self.src.messages(self._input_topics())
+                       if self.first_ns <= t <= self.last_ns)
+        if not times:
+            return [(self.first_ns, self.last_ns)]
+        spans, start, gaps, longest = [], times[0], 0, 0
+        for a, b in zip(times, times[1:]):
+            if b - a > MAX_GAP_NS:
+                spans.append((start, a))
+                start, gaps, longest = b, gaps + 1, max(longest, b - a)
+        spans.append((start, times[-1]))
+        if gaps:
+            self.stats.notes.append(f"{gaps} gap{'s' if gaps != 1 else ''} of more than {MAX_GAP_NS / 1e9:g} s "
+                                    f"with no message (the longest "
+                                    f"{longest / 1e9:.0f} s): no ticks synthesised in them")
+        return spans
 
     # -- pass 2: everything, in time order --------------------------------------------
     def records(self) -> Iterator[tuple[int, str, r.Record]]:

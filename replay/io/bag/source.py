@@ -98,6 +98,7 @@ class BagStats:
     truncated: bool = False
     truncation: str = ""
     fallback: str = ""                                               # why metadata.yaml was set aside
+    bad_stamps: int = 0                                              # receive times outside 0 .. 2^63 - 1
 
     def warnings(self, path: str) -> list[str]:
         out = []
@@ -111,6 +112,8 @@ class BagStats:
             total = sum(self.decode_failures.values())
             where = ", ".join(f"{t} {n}" for t, n in sorted(self.decode_failures.items())[:5])
             out.append(f"{path}: {total} messages failed to decode and were skipped ({where})")
+        if self.bad_stamps:
+            out.append(f"{path}: {self.bad_stamps} messages with a negative receive time skipped")
         return out
 
 
@@ -131,6 +134,7 @@ class BagSource:
         self._tmp = None
         self.last_read_ns = -1
         self.pass_messages = 0
+        self.pass_bad = 0
         self._target = self._storage_path()
         self.reader = self._open()
         conns = self.reader.connections
@@ -328,11 +332,17 @@ class BagSource:
         if not conns:
             return
         n = 0
+        self.pass_bad = 0
         try:
             for c, t, data in self.reader.messages(conns):
                 n += 1
-                self.last_read_ns = max(self.last_read_ns, int(t))
-                yield c.topic, c.msgtype, int(t), data
+                t = int(t)
+                if t < 0:            # sqlite's INTEGER is signed: a corrupt stamp (MCAP's are unsigned)
+                    self.stats.bad_stamps = max(self.stats.bad_stamps, self.pass_bad + 1)
+                    self.pass_bad += 1
+                    continue
+                self.last_read_ns = max(self.last_read_ns, t)
+                yield c.topic, c.msgtype, t, data
         except Exception as e:  # noqa: BLE001 - a cut or corrupt storage file: keep what was read
             self.stats.truncated = True
             self.stats.truncation = self.stats.truncation or _describe(e)
