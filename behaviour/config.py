@@ -146,12 +146,11 @@ class BehaviourConfig:
 
     def __post_init__(self) -> None:
         validate(self, "behaviour")
-        if self.region_centre_deg > self.region_side_deg:
-            raise ValueError("region_centre_deg must not exceed region_side_deg (the hysteresis band)")
-        if self.camera_near_mm > self.camera_far_mm:
-            raise ValueError("camera_near_mm must not exceed camera_far_mm")
-        if self.kick_x_min_mm > self.kick_x_max_mm:
-            raise ValueError("kick_x_min_mm must not exceed kick_x_max_mm")
+        for lo, hi, why in (("region_centre_deg", "region_side_deg", " (the hysteresis band)"),
+                            ("camera_near_mm", "camera_far_mm", ""), ("kick_x_min_mm", "kick_x_max_mm", "")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a > b:
+                raise ValueError(f"behaviour.{lo} = {a:g} must not exceed behaviour.{hi} = {b:g}{why}")
 
     # ------------------------------------------------------------ derived from the field
     @property

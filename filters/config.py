@@ -30,7 +30,7 @@ class FilterConfig:
                        "the w rule; 'imm' (ours): an interacting multiple model filter over the same two models")
 
     # §3.1 Unscented Kalman Filter: van der Merwe scaled sigma points
-    ukf_alpha: float = param(1.0, gt=0.0, le=10.0, cite="§3.1 spread of the sigma points (seed 0.5: "
+    ukf_alpha: float = param(1.0, ge=1e-3, le=10.0, cite="§3.1 spread of the sigma points (seed 0.5: "
                              "the report's 1 standard deviation for n = 4); 1.0 (ours) keeps every weight >= 0")
     ukf_beta: float = param(2.0, ge=0.0, le=10.0, cite="(ours) 2 = Gaussian prior, the usual value")
     ukf_kappa: float = param(0.0, gt=-2.0, le=100.0, cite="(ours) secondary scaling, the usual 0")
@@ -56,7 +56,7 @@ class FilterConfig:
     q_stat_mm2_s: float = param(400.0, ge=0.0, le=1.0e9, cite="(ours) position random walk of the stationary mode")
     init_vel_var_mm2_s2: float = param(1000000.0, gt=0.0, le=1.0e10, cite="(ours) velocity variance when the "
                                        "moving mode starts (sigma 1 m/s)")
-    max_dt_s: float = param(5.0, gt=0.0, le=60.0, cite="(ours) longest single time update; longer gaps are capped")
+    max_dt_s: float = param(5.0, ge=1e-3, le=60.0, cite="(ours) longest single time update; longer gaps are capped")
 
     # §3.2.2 dual mode: w = v^T Sigma_v^-1 v
     mode_threshold: float = param(4.0, gt=0.0, le=1.0e12, cite="§3.2.2 moving when w exceeds this (the report's "
@@ -94,7 +94,7 @@ class FilterConfig:
                                          "the robot is kicking")
     imm_kick_sd_mm_s: float = param(1500.0, gt=0.0, le=20000.0, cite="(ours) the stationary model's velocity "
                                     "sd: the speed a kick may give it (its mean velocity stays 0)")
-    imm_clutter_per_m2: float = param(5.0e-4, gt=0.0, le=1.0e6, cite="(ours) false positives per m^2 per frame "
+    imm_clutter_per_m2: float = param(5.0e-4, ge=1.0e-12, le=1.0e6, cite="(ours) false positives per m^2 per frame "
                                       "where the ball may be: the simulator's 0.3 % of frames spread over ~1 rad "
                                       "x 0.3-3 m, ~5e-4 at 2 m (docs/sim2d.md); a detection less likely the ball "
                                       "than one of these is an outlier")

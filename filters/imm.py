@@ -204,7 +204,7 @@ def _inside(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> bool:
     if not math.isfinite(top):
         return False
     log_ball = top + math.log(sum(math.exp(v - top) for v in logs))
-    return log_ball >= math.log(cfg.imm_clutter_per_m2 * 1e-6)
+    return log_ball >= math.log(cfg.imm_clutter_per_m2) + math.log(1e-6)     # per mm^2
 
 
 def _carry(c: np.ndarray, cP: np.ndarray, inp, cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -88,6 +88,10 @@ class Recorder:
     def close(self) -> None:
         self.writer.close()
 
+    def abort(self) -> None:
+        """Throw the log away (a simulation that failed): the file at the path stays as it was."""
+        self.writer.abort()
+
     def __enter__(self) -> "Recorder":
         return self
 

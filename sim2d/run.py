@@ -76,7 +76,11 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     meta = {"source": "sim2d", "scenario": name, "seed": str(seed), "preset": preset, "field": field,
             "params": json.dumps(p, sort_keys=True)}
     rec = Recorder(out, metadata=meta)
-    sim = Simulation(cfg, step or _no_step, step_config, rec, seed, skill_config=skill_config)
+    try:
+        sim = Simulation(cfg, step or _no_step, step_config, rec, seed, skill_config=skill_config)
+    except BaseException:                      # e.g. a seed numpy refuses: no log, the old file kept
+        rec.abort()
+        raise
     bar = None
     if progress and sys.stderr.isatty():
         from tqdm import tqdm
@@ -91,8 +95,11 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     except KeyboardInterrupt as e:             # SIGINT, or SIGTERM/SIGHUP unwound the same way
         interrupted = True
         signum = int(getattr(e, "signum", 2))
+    except BaseException:                      # a failed simulation writes no log (an interrupted one does)
+        rec.abort()
+        raise
     finally:
-        rec.close()
+        rec.close()                            # a no-op after abort
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0

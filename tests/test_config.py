@@ -30,7 +30,7 @@ def test_overrides_consistent_only_together_are_accepted():
 
 
 @pytest.mark.parametrize("text, match", [
-    ("behaviour.confirm_frames=2.7", "bad value"),
+    ("behaviour.confirm_frames=2.7", r"behaviour.confirm_frames = 2.7: must be a whole number \(>= 1"),
     ("behaviour.intercept_frame=bogus", "intercept_frame"),
     ("behaviour.dive_distance_mm=nan", "finite"),
     ("filters.no_such_key=3", "unknown key 'no_such_key'"),
@@ -55,8 +55,8 @@ def test_toml_tables_and_overrides(tmp_path):
     ("[filter]\nmode_threshold = 8\n", "unknown top-level keys"),
     ("mode_threshold = 8\n", "unknown top-level keys"),
     ("filters = 3\n", "must be a table"),
-    ("[filters]\nmode_threshold = true\n", "bad value"),
-    ("[behaviour]\nconfirm_frames = 2.5\n", "bad value"),
+    ("[filters]\nmode_threshold = true\n", r"bad.toml \[filters\]: filters.mode_threshold = True: must be a number"),
+    ("[behaviour]\nconfirm_frames = 2.5\n", r"bad.toml \[behaviour\]: behaviour.confirm_frames = 2.5: must be a whole number"),
     ("[filters\n", "not valid TOML"),
 ])
 def test_bad_toml_is_a_config_error(tmp_path, text, match):

@@ -33,6 +33,14 @@ def positive_finite(text: str) -> float:
     return v
 
 
+def bounded(text: str, above: float, at_most: float) -> float:
+    """A finite number in (above, at_most]."""
+    v = finite(text)
+    if not above < v <= at_most:
+        raise argparse.ArgumentTypeError(f"must be > {above:g} and <= {at_most:g}: {text!r}")
+    return v
+
+
 def whole(text: str, lo: int, hi: int | None = None) -> int:
     try:
         v = int(text)
@@ -46,6 +54,28 @@ def whole(text: str, lo: int, hi: int | None = None) -> int:
 
 def positive_int(text: str) -> int:
     return whole(text, 1)
+
+
+def check_output_file(opt: str, out: str) -> None:
+    """An output option names a file in an existing directory (checked before any work)."""
+    from offnao.errors import UserError
+    if not out:
+        raise UserError(f"{opt} needs a file name")
+    if os.path.isdir(out) or out.endswith(("/", os.sep)):
+        raise UserError(f"{out}: {opt} names a directory, not a file")
+    parent = os.path.dirname(out) or "."
+    if not os.path.isdir(parent):
+        raise UserError(f"{out}: {opt}: no such directory {parent!r}")
+
+
+def robot_number(text: str) -> int:
+    """A robot (player) number: 0 is allowed, topics /robot/0/... exist."""
+    return whole(text, 0)
+
+
+def seed(text: str) -> int:
+    """A simulation seed: numpy's generators take a non-negative whole number."""
+    return whole(text, 0)
 
 
 def port(text: str) -> int:

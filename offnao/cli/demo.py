@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+from offnao.cli.args import seed
 from offnao.pipeline import open_replay, preset
 from replay.io.annotate import AnnotatedWriter
 from replay.io.reader import read_metadata
@@ -46,7 +47,7 @@ def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="simulate, replay, render and export the built-in demo into out/")
     p.add_argument("--out", default="out")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=seed, default=1)
     p.set_defaults(run=run)
 
 

@@ -7,7 +7,7 @@ import sys
 import time
 from typing import Any
 
-from offnao.cli.args import config_args, finite, positive_finite, positive_int
+from offnao.cli.args import bounded, config_args, positive_finite, positive_int, seed
 from offnao.errors import UserError
 from offnao.eval.experiments import ALL, public, run_experiment, table
 from offnao.eval.runner import EvalOptions
@@ -20,11 +20,12 @@ def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="re-stage the report's experiments and measure",
                        description="Re-stage chapter 5 of the report in sim2d and measure (docs/eval.md).")
     p.add_argument("experiment", choices=EXPERIMENTS)
-    p.add_argument("--seed", type=int, default=0, help="base seed; trial k uses trial_seed(seed, k)")
+    p.add_argument("--seed", type=seed, default=0, help="base seed; trial k uses trial_seed(seed, k)")
     p.add_argument("--shots", type=positive_int, default=40, help="penalty: shots (default 40)")
     p.add_argument("--trials", type=positive_int, default=36, help="patrol: trials (default 36)")
     p.add_argument("--runs", type=positive_int, default=3, help="teamball: runs (default 3)")
-    p.add_argument("--seconds", type=finite, default=20.0, help="teamball: seconds per run (default 20)")
+    p.add_argument("--seconds", type=lambda t: bounded(t, 0.0, 3600.0), default=20.0,
+                   help="teamball: seconds per run, > 0 and <= 3600 (default 20)")
     p.add_argument("--logs", type=positive_int, default=6,
                    help="modes/filters: penalty shots and patrol trials simulated (each, default 6)")
     p.add_argument("--matches", type=positive_int, default=3, help="match: simulated matches (default 3)")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_from_args
+from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_from_args, robot_number
 from offnao.cli.season import check_dict, diff_line, replay_split, run_season, run_starts
 from offnao.errors import UserError, printable, warn
 from offnao.inspect.replay_pass import replay_pass
@@ -24,8 +24,12 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def _check_outputs(args) -> None:
-    """Every output option names a distinct file in an existing directory, not the log:
-    checked before anything is read or written."""
+    """Every output option names a distinct file in an existing directory, not the log, and
+    a native viewer can be spawned: checked before anything is read or written."""
+    if args.spawn and not args.serve:
+        from offnao.sinks.rerun.live import spawn_problem
+        if spawn_problem():
+            raise UserError(spawn_problem())
     given = [(opt, getattr(args, opt)) for opt in ("mcap", "rrd", "video") if getattr(args, opt) is not None]
     for i, (opt, out) in enumerate(given):
         if not out:
@@ -56,7 +60,7 @@ def add_parser(sub) -> None:
                         "commands ('their': a bag's /motion_status, docs/bags.md)")
     p.add_argument("--team", choices=("logged", "recomputed"), default="logged",
                    help="team ball from the logged packets (default) or from teammates' recomputed estimates")
-    p.add_argument("--robot", type=positive_int, action="append", metavar="N",
+    p.add_argument("--robot", type=robot_number, action="append", metavar="N",
                    help="only these robots (repeatable); the first is the one --video follows")
     p.add_argument("--rrd", metavar="OUT.rrd", help="write a Rerun recording")
     p.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")

@@ -13,7 +13,7 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from offnao.cli.args import positive_finite, positive_int
+from offnao.cli.args import check_output_file, positive_finite, positive_int, seed
 from offnao.errors import UserError, warn
 from offnao.pipeline.config import DEFAULT_PRESET
 
@@ -23,7 +23,7 @@ FORMATS = ("offnao", "runswift-2025")
 def add_parser(sub) -> None:
     p = sub.add_parser("sim", help="record a log (or a team's ROS 2 bags) from the 2D field simulation")
     p.add_argument("scenario", choices=("penalty", "patrol", "squat", "teamball", "match"))
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0, help="a whole number >= 0 (same seed, same log)")
     p.add_argument("--out", required=True, metavar="LOG.mcap|DIR",
                    help="the log; with --format runswift-2025 a directory for one bag per robot")
     p.add_argument("--shots", type=positive_int, help="penalty: number of shots (default 10)")
@@ -62,6 +62,8 @@ def run(args) -> int:
         if Path(args.out).exists() and not Path(args.out).is_dir():
             raise UserError(f"--out {args.out}: exists and is not a directory (--format {args.format} writes "
                             f"one bag per robot into a directory)")
+    else:
+        check_output_file("--out", args.out)
     field = field or "spl2011"
     tmp = tempfile.TemporaryDirectory(prefix="offnao-sim-") if bags else None
     log = str(Path(tmp.name) / "sim.mcap") if tmp else args.out

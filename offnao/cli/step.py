@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import TextIO
 
-from offnao.cli.args import bag_args, config_args, finite, positive_int, replayer_from_args
+from offnao.cli.args import bag_args, config_args, finite, replayer_from_args, robot_number
 from offnao.errors import printable, warn
 
 STEP_HELP = """commands, one per line on stdin:
@@ -23,7 +23,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("step", help="step through one robot's ticks interactively (commands on stdin)",
                        epilog=STEP_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", help="an offnao log, or a ROS 2 bag (imported on the fly)")
-    p.add_argument("--robot", type=positive_int, required=True, metavar="N", help="the robot to follow")
+    p.add_argument("--robot", type=robot_number, required=True, metavar="N", help="the robot to follow")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--frame", type=int, help="start at this frame")
     g.add_argument("--time", type=finite, help="start at this log time (seconds from the first tick)")

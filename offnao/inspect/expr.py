@@ -14,6 +14,7 @@ import operator
 from types import SimpleNamespace
 from typing import Any, Optional
 
+from offnao.errors import printable
 from replay.core.outputs import TickResult
 
 _BIN = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
@@ -28,14 +29,23 @@ class ExprError(ValueError):
     pass
 
 
+MAX_EXPR = 10_000   # characters: a break expression is a line a person types
+
+
 class Expr:
     def __init__(self, text: str) -> None:
         self.text = text
+        if len(text) > MAX_EXPR:
+            raise ExprError(f"expression of {len(text)} characters (at most {MAX_EXPR})")
         try:
             self.tree = ast.parse(text, mode="eval").body
+            self._check(self.tree)
         except SyntaxError as e:
-            raise ExprError(f"cannot parse {text!r}: {e.msg}") from None
-        self._check(self.tree)
+            raise ExprError(f"cannot parse {printable(text, 80)}: {e.msg}") from None
+        except (ValueError, MemoryError, RecursionError) as e:   # NUL bytes, surrogates, nesting
+            if isinstance(e, ExprError):
+                raise
+            raise ExprError(f"cannot parse {printable(text, 80)}: {type(e).__name__}") from None
 
     def _check(self, node: ast.AST) -> None:
         ok = (ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub, ast.UAdd, ast.BinOp,
@@ -52,7 +62,7 @@ class Expr:
     def __call__(self, ns: dict[str, Any]) -> bool:
         try:
             return bool(self._eval(self.tree, ns))
-        except (TypeError, AttributeError, KeyError, ArithmeticError, ValueError, MemoryError) as e:
+        except (TypeError, AttributeError, KeyError, ArithmeticError, ValueError, MemoryError, RecursionError) as e:
             raise ExprError(f"{self.text!r}: {type(e).__name__}: {e}") from None
 
     def _eval(self, n: ast.AST, ns: dict[str, Any]) -> Any:

@@ -85,9 +85,8 @@ class Stepper:
 
     def find_time(self, seconds: float) -> int:
         t0 = self.index[0].time_ns
-        target = t0 + int(seconds * 1e9)
-        for i, e in enumerate(self.index):
-            if e.time_ns >= target:
+        for i, e in enumerate(self.index):       # in float seconds: --time 1e300 is past the end, not an overflow
+            if (e.time_ns - t0) / 1e9 >= seconds:
                 return i
         return len(self.index) - 1
 

@@ -14,8 +14,10 @@ from typing import Any, Iterable, Optional
 
 from behaviour.config import behaviour_preset
 from filters.config import filter_preset
+from offnao.errors import printable
 from offnao.pipeline.step import PipelineConfig
 from replay.core.errors import ConfigError
+from replay.core.params import table as param_table
 
 PRESETS = ("physical", "seed", "imm")
 # the default, by measurement: `offnao eval match` (docs/filters.md, "Which preset is the default")
@@ -26,20 +28,26 @@ SECTIONS = ("filters", "behaviour")
 _LABELS = ("preset",)  # fields that name a preset: choose it with --preset instead
 
 
-def _coerce(cls, name: str, value: Any) -> Any:
+_KINDS = {bool: "true or false", int: "a whole number", float: "a number", str: "a string"}
+
+
+def _coerce(cls, section: str, name: str, value: Any) -> Any:
     """VALUE (a CLI string or a TOML value) as the type of ``cls``'s field ``name``."""
     hints = typing.get_type_hints(cls)
     if name not in hints or name in _LABELS:
         known = ", ".join(sorted(f.name for f in dataclasses.fields(cls) if f.name not in _LABELS))
         hint = " (choose a preset with --preset)" if name in _LABELS else ""
-        raise ConfigError(f"unknown key {name!r}{hint} (known: {known})")
+        raise ConfigError(f"unknown key {name!r} in {section}{hint} (known: {known})")
     t = hints[name]
     if typing.get_origin(t) is typing.Union:
         args = [a for a in typing.get_args(t) if a is not type(None)]
         if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
             return None
         t = args[0] if args else t
-    bad = ConfigError(f"bad value {value!r} for {name} (expected {getattr(t, '__name__', t)})")
+    allowed = {k: rng for k, _d, rng, _c in param_table(cls)}.get(name)
+    kind = _KINDS.get(t, getattr(t, "__name__", str(t)))
+    bad = ConfigError(f"{section}.{name} = {printable(value, 60)!s}: must be {kind}"
+                      + (f" ({allowed})" if allowed else ""))
     if t is bool:
         if isinstance(value, bool):
             return value
@@ -53,7 +61,7 @@ def _coerce(cls, name: str, value: Any) -> Any:
     try:
         if t is int:
             f = float(value)
-            if not f.is_integer():
+            if not f.is_integer() or abs(f) >= 2.0 ** 63:     # 1e308 is not a frame count
                 raise ValueError
             return int(f)
         if t is float:
@@ -77,22 +85,37 @@ def _split(key: str) -> tuple[str, str]:
     return section, name
 
 
-def apply_all(cfg: PipelineConfig, items: Iterable[tuple[str, Any]]) -> PipelineConfig:
+def apply_all(cfg: PipelineConfig, items: Iterable[tuple[str, Any]],
+              origins: Optional[dict[str, str]] = None) -> PipelineConfig:
     """Apply KEY=VALUE pairs; each section is rebuilt (and validated) once, with all its
-    changes, so overrides that are only consistent together are accepted."""
+    changes, so overrides that are only consistent together are accepted. ``origins`` says
+    where a key came from (a TOML file and section), for the error message."""
+    origins = origins or {}
+
+    def where(keys: Iterable[str], text: str) -> str:
+        for k in keys:
+            if k in origins and k in text:
+                return f"{origins[k]}: {text}"
+        return text
+
     changes: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
     for key, value in items:
         section, name = _split(key)
-        changes[section][name] = _coerce(type(getattr(cfg, section)), name, value)
+        try:
+            changes[section][name] = _coerce(type(getattr(cfg, section)), section, name, value)
+        except ConfigError as e:
+            raise ConfigError(where([key], str(e))) from None
     for section, fields in changes.items():
         if not fields:
             continue
+        keys = [f"{section}.{n}" for n in fields]
         try:
             new = dataclasses.replace(getattr(cfg, section), **fields)
-        except ConfigError:
-            raise                          # names the key, the value and the allowed range
+        except ConfigError as e:           # names the key, the value and the allowed range
+            raise ConfigError(where(keys, str(e))) from None
         except (TypeError, ValueError) as e:
-            raise ConfigError(f"{section}: {e}") from None
+            text = str(e) if str(e).startswith(f"{section}.") else f"{section}: {e}"
+            raise ConfigError(where(keys, text)) from None
         cfg = dataclasses.replace(cfg, **{section: new})
     return cfg
 
@@ -142,15 +165,18 @@ def load_config(preset_name: Optional[str] = None, toml_path: Optional[str | Pat
     table = _read_toml(toml_path) if toml_path is not None else {}
     cfg = preset(preset_name or table.get("preset", DEFAULT_PRESET))
     items: dict[str, Any] = {}
+    origins: dict[str, str] = {}
     if log_field is not None:
         items["behaviour.field"] = log_field
     for section in SECTIONS:
         for k, v in (table.get(section) or {}).items():
             items[f"{section}.{k}"] = v
+            origins[f"{section}.{k}"] = f"{toml_path} [{section}]"
     for text in overrides:
         k, v = parse_override(text)
         items[k] = v
-    return apply_all(cfg, items.items())
+        origins.pop(k, None)                     # the command line's value is the one that counts
+    return apply_all(cfg, items.items(), origins)
 
 
 def to_dict(cfg: PipelineConfig) -> dict[str, dict[str, Any]]:

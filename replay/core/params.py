@@ -97,18 +97,24 @@ def validate(cfg: Any, section: str = "") -> None:
         v = getattr(cfg, f.name)
         key = f"{section}.{f.name}" if section else f.name
         if isinstance(f.default, bool) and not isinstance(v, bool):
-            raise ConfigError(f"{key} = {v!r}: must be true or false")
+            raise ConfigError(f"{key} = {_show(v)}: must be true or false")
         if isinstance(f.default, (int, float)) and not isinstance(f.default, bool):
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f"{key} = {v!r}: must be a number ({p.range.text()})")
+                raise ConfigError(f"{key} = {_show(v)}: must be a number ({p.range.text()})")
             if isinstance(f.default, int) and not isinstance(v, int):
-                raise ConfigError(f"{key} = {v!r}: must be a whole number ({p.range.text()})")
+                raise ConfigError(f"{key} = {_show(v)}: must be a whole number ({p.range.text()})")
         if isinstance(f.default, str) and not isinstance(v, str):
-            raise ConfigError(f"{key} = {v!r}: must be a string ({p.range.text()})")
+            raise ConfigError(f"{key} = {_show(v)}: must be a string ({p.range.text()})")
         if isinstance(v, float) and not math.isfinite(v):
-            raise ConfigError(f"{key} = {v!r}: must be finite ({p.range.text()})")
+            raise ConfigError(f"{key} = {_show(v)}: must be finite ({p.range.text()})")
         if not p.range.check(v):
-            raise ConfigError(f"{key} = {v!r} is out of range: allowed {p.range.text()}")
+            raise ConfigError(f"{key} = {_show(v)} is out of range: allowed {p.range.text()}")
+
+
+def _show(v: Any) -> str:
+    """A value for an error message, shortened (an int of 1e308 has 309 digits)."""
+    text = repr(v)
+    return text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
 
 
 def table(cls: Any, section: str = "") -> list[tuple[str, Any, str, str]]:

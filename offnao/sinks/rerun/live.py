@@ -109,6 +109,15 @@ def _any_free_port(host: str) -> int:
         return s.getsockname()[1]
 
 
+def spawn_problem() -> str:
+    """Why a native viewer cannot be spawned here ("" if it can): on Linux without a display
+    it never comes up, and the recording would wait for it for good."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return ("--spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                "use --serve for the web viewer or --rrd for a file")
+    return ""
+
+
 def serve_process(bind: str = "127.0.0.1", grpc_port: Optional[int] = 9876, web_port: int = 9090,
                   timeout: float = 15.0) -> tuple[subprocess.Popen, str, str]:
     """Start `rerun --serve-web --bind BIND`: a gRPC proxy and the web viewer, both bound
@@ -117,8 +126,10 @@ def serve_process(bind: str = "127.0.0.1", grpc_port: Optional[int] = 9876, web_
     port when 9876 is taken. A taken port is an error up front: waiting for the port to
     answer would otherwise succeed against whatever already listens there (another viewer
     would receive the recording while our server exits unnoticed)."""
-    if grpc_port is None:
-        grpc_port = 9876 if _port_free(bind, 9876) else _any_free_port(bind)
+    if grpc_port is None:   # 9876 (Rerun's default) unless it is taken, or is the web viewer's port
+        grpc_port = 9876 if web_port != 9876 and _port_free(bind, 9876) else _any_free_port(bind)
+    if grpc_port == web_port:
+        raise RuntimeError(f"cannot serve: the web viewer and the gRPC proxy cannot share port {web_port}")
     for what, port in (("web viewer", web_port), ("gRPC", grpc_port)):
         if not _port_free(bind, port):
             raise RuntimeError(f"cannot serve: {bind}:{port} ({what} port) is already in use")
@@ -175,6 +186,9 @@ def stream(results: Iterable[Any], *, spawn: bool = False, serve: bool = False,
             subprocess.Popen([_rerun_exe(), grpc_url], stdin=subprocess.DEVNULL,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     elif spawn:
+        why = spawn_problem()
+        if why:
+            raise RuntimeError(why)
         rec.spawn(port=grpc_port, default_blueprint=bp)
         grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     elif connect:
