@@ -39,7 +39,11 @@ def test_quick_bench_writes_every_key_with_its_verdict(tmp_path):
         got = res[k]
         want = None if got is None else (got >= v if op == ">=" else got <= v)
         assert res["met"][k] is want, k
-    assert res["met"]["jobs2_speedup"] is None or isinstance(res["jobs2_speedup"], float)
+    assert isinstance(res["jobs2_speedup"], float) and res["jobs2_speedup"] > 0
+    micro = res["micro"]
+    assert set(micro) == {"ball_model_us_per_frame", "goalie_step_us", "bag_decode_us_per_message"}
+    assert all(v > 0 for group in micro.values() for v in group.values())
+    assert any(k.startswith("ball_step imm") for k in micro["ball_model_us_per_frame"])
 
 
 def test_verdicts_compare_in_the_target_direction():

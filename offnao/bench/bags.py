@@ -54,7 +54,7 @@ def samples() -> dict:
     }
 
 
-def measure() -> dict[str, float]:
+def measure(repeats: int = 3) -> dict[str, float]:
     """Microseconds to decode one message, by type (rosbags' CDR decoder)."""
     from replay.io.bag.types import base_typestore
     ts = base_typestore()
@@ -64,7 +64,7 @@ def measure() -> dict[str, float]:
         data = bytes(ts.serialize_cdr(m, typ))
         n = 200 if "Image" in name else 5000
         best = float("inf")
-        for _ in range(3):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             for _ in range(n):
                 ts.deserialize_cdr(data, typ)

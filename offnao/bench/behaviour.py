@@ -35,7 +35,7 @@ def _inputs():
     }
 
 
-def measure() -> dict[str, float]:
+def measure(repeats: int = 7) -> dict[str, float]:
     """Microseconds per goalie_step call, by situation."""
     from behaviour.config import behaviour_preset
     from behaviour.goalie import goalie_step
@@ -46,7 +46,7 @@ def measure() -> dict[str, float]:
     for name, (tick, ball) in cases.items():
         m, _ = goalie_step(None, tick, ball, team, cfg)
         best = float("inf")
-        for _ in range(7):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             for _ in range(500):
                 goalie_step(m, tick, ball, team, cfg)

@@ -14,7 +14,16 @@ import time
 import numpy as np
 
 
-def _best(fn, repeats: int = 5) -> float:
+def _fx_stationary(x, dt, **_kw):
+    """The stationary mode's motion model: the position holds (batched sigma points)."""
+    return x
+
+
+_REPEATS = [5]
+
+
+def _best(fn, repeats: int = 0) -> float:
+    repeats = repeats or _REPEATS[0]
     best = float("inf")
     for _ in range(repeats):
         t = time.perf_counter()
@@ -23,8 +32,9 @@ def _best(fn, repeats: int = 5) -> float:
     return best
 
 
-def measure() -> dict[str, float]:
+def measure(repeats: int = 5) -> dict[str, float]:
     """Microseconds per robot frame: the full model (physical and imm) and the bare filters."""
+    _REPEATS[0] = repeats
     from filters import ball as b
     from filters.ball import ball_step
     from filters.config import filter_preset
@@ -62,7 +72,7 @@ def measure() -> dict[str, float]:
     def ours():
         sigma = dict(alpha=cfg.ukf_alpha, beta=cfg.ukf_beta, kappa=cfg.ukf_kappa, batched=True)
         return (UnscentedKalmanFilter(4, 2, b.fx_moving, b.hx_position, **sigma),
-                UnscentedKalmanFilter(2, 2, b.fx_stationary, b.hx_position, **sigma))
+                UnscentedKalmanFilter(2, 2, _fx_stationary, b.hx_position, **sigma))
 
     rows = [("ball_step physical (full model, both modes)", _best(full) / n)]
     imm = filter_preset("imm")
@@ -84,7 +94,7 @@ def measure() -> dict[str, float]:
             p4 = MerweScaledSigmaPoints(4, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
             p2 = MerweScaledSigmaPoints(2, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
             return (FUKF(4, 2, dt, single(b.hx_position), single(b.fx_moving), p4),
-                    FUKF(2, 2, dt, single(b.hx_position), single(b.fx_stationary), p2))
+                    FUKF(2, 2, dt, single(b.hx_position), single(_fx_stationary), p2))
 
         rows.append(("filterpy x2 (bare predict+update)", _best(filters_pair(theirs)) / n))
     except ImportError:

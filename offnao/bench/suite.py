@@ -116,10 +116,13 @@ def _memory_figures(c, out: dict, notes: dict) -> None:
                                          "(offnao/bench/corpus.py)")
 
 
-def _micro(out: dict) -> None:
+def _micro(out: dict, quick: bool) -> None:
     from offnao.bench import bags, behaviour, evals, filters
-    out["micro"] = {"ball_model_us_per_frame": filters.measure(), "goalie_step_us": behaviour.measure(),
-                    "bag_decode_us_per_message": bags.measure(), "eval_wall_s": evals.measure()}
+    n = 1 if quick else 0
+    out["micro"] = {"ball_model_us_per_frame": filters.measure(n or 5), "goalie_step_us": behaviour.measure(n or 7),
+                    "bag_decode_us_per_message": bags.measure(n or 3)}
+    if not quick:
+        out["micro"]["eval_wall_s"] = evals.measure()
 
 
 def verdicts(out: dict) -> dict[str, Optional[bool]]:
@@ -151,9 +154,8 @@ def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict
             say(what)
             fn()
         out["logs"] = {p.stem: {"bytes": p.stat().st_size} for p in (c.match2, c.match10, c.match60)}
-    if not quick:
-        say("micro-benchmarks")
-        _micro(out)
+    say("micro-benchmarks")
+    _micro(out, quick)
     out["targets"] = {k: f"{op} {v:g}" for k, (op, v) in TARGETS.items()}
     out["met"] = verdicts(out)
     out["notes"] = notes
