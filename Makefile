@@ -35,5 +35,17 @@ test: $(STAMP) browser
 bench: $(STAMP)
 	$(BIN)/offnao bench
 
+# Mutation testing of filters/, behaviour/ and replay/core/ against their fast unit tests
+# ([tool.mutmut] in pyproject.toml, docs/testing.md). mutmut works on a copy in ./mutants/
+# (git-ignored; delete it to start from scratch) with one worker: the machine is shared.
+.PHONY: mutate
+mutate: $(STAMP)
+	$(BIN)/mutmut run --max-children 1
+	$(BIN)/mutmut export-cicd-stats
+	$(BIN)/python -c "import json; s = json.load(open('mutants/mutmut-cicd-stats.json')); \
+	  print({k: s[k] for k in ('killed', 'survived', 'timeout', 'suspicious', 'no_tests', 'total')}); \
+	  print(f\"score killed / (killed + survived) = {s['killed'] / max(1, s['killed'] + s['survived']):.1%}\")"
+	$(BIN)/mutmut results
+
 clean:
 	rm -rf $(VENV) out .pytest_cache

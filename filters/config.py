@@ -1,8 +1,9 @@
 """Every constant of the ball model and the team ball: default, allowed range, source.
 
 ``filter_preset("seed")`` is the report's filter (chapter 3 of the rUNSWift 2011 report,
-../shared/seed); ``filter_preset("physical")`` (the default everywhere) is ours,
-calibrated against a ball rolling with linear deceleration (docs/filters.md). Fields are
+../shared/seed); ``filter_preset("physical")`` is ours, calibrated against a ball rolling
+with linear deceleration, and ``filter_preset("imm")`` (the pipeline's default,
+``offnao.pipeline.config.DEFAULT_PRESET``) runs the IMM over the same models (docs/filters.md). Fields are
 plain scalars so that ``offnao.pipeline.config`` can load them from TOML and override them
 one key at a time (``filters.mode_threshold=0.01``); each is declared with
 ``replay.core.params.param`` and validated as a whole when the config is built.
@@ -131,7 +132,8 @@ class FilterConfig:
 
     # while fallen, getting up or diving the camera looks anywhere and odometry slips (ours)
     unstable_stances: str = param("fallen,getup,dive_left,dive_right", subset=STANCES,
-                                  cite="(ours) stances whose detections are not used (comma-separated)")
+                                  cite="(ours) stances whose detections are distrusted: used with the distance "
+                                       "sigma widened by unstable_sd_frac, or not at all when it is 0 (comma-separated)")
     unstable_sd_frac: float = param(0.1, ge=0.0, le=100.0, cite="(ours) an unstable robot's detections are used "
                                     "with this x distance added to the distance sigma (a dive's low camera reads "
                                     "up to 1.76 x the distance, docs/sim2d.md); 0: not used (seed)")
