@@ -1,5 +1,8 @@
 """Running a command the way a user does, and measuring it: wall time and the peak resident
-memory of that one process (``os.wait4``: the child's own rusage, not a maximum over all)."""
+memory of that one process. On Linux the peak is the child's ``VmHWM`` (/proc/PID/status),
+polled while it runs: it belongs to the program the child exec'd, whereas ``ru_maxrss``
+carries over the parent's size at the fork (a bench that has just written a 400 MB log
+would be measured, not the replay). Elsewhere ``ru_maxrss`` from ``os.wait4``."""
 
 from __future__ import annotations
 
@@ -32,7 +35,9 @@ def offnao(*args: Any, timeout_s: float = 3600.0) -> Run:
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=out, stderr=err)
         deadline = t0 + timeout_s
+        hwm_kib = 0
         while True:
+            hwm_kib = max(hwm_kib, _vm_hwm_kib(proc.pid))
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
                 break
@@ -49,4 +54,17 @@ def offnao(*args: Any, timeout_s: float = 3600.0) -> Run:
     kib = 1024.0 * (1024.0 if sys.platform == "darwin" else 1.0)    # ru_maxrss: bytes on macOS, KiB on Linux
     if proc.returncode != 0:
         raise RuntimeError(f"bench: offnao {' '.join(cmd[3:])} exited {proc.returncode}: {stderr.strip()[-300:]}")
-    return Run(wall, usage.ru_maxrss / kib, stdout, stderr, proc.returncode)
+    peak = hwm_kib / 1024.0 if hwm_kib else usage.ru_maxrss / kib
+    return Run(wall, peak, stdout, stderr, proc.returncode)
+
+
+def _vm_hwm_kib(pid: int) -> int:
+    """The process's peak resident set so far (KiB), 0 where /proc has no such field."""
+    try:
+        with open(f"/proc/{pid}/status", "rb") as f:
+            for line in f:
+                if line.startswith(b"VmHWM:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
