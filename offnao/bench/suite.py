@@ -28,11 +28,15 @@ TARGETS: dict[str, tuple[str, float]] = {
 
 
 def machine() -> dict[str, Any]:
-    import numpy as np
+    from importlib.metadata import PackageNotFoundError, version
 
-    from offnao.cli.main import _version
+    import numpy as np
+    try:
+        ours = version("offnao")
+    except PackageNotFoundError:
+        ours = "(not installed)"
     return {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "platform": platform.platform(), "machine": platform.machine(), "offnao": _version()}
+            "platform": platform.platform(), "machine": platform.machine(), "offnao": ours}
 
 
 def _ticks(run) -> int:
