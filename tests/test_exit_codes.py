@@ -86,12 +86,16 @@ def _interrupt(cmd, sig, target: Path, wait_for_tmp: bool, timeout_s=60.0):
     return proc.returncode, err
 
 
+@pytest.mark.parametrize("point", ["replaying", "writing"])
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 @pytest.mark.parametrize("flag, name", [("--rrd", "out.rrd"), ("--mcap", "out.mcap"), ("--video", "out.mp4")])
-def test_an_interrupted_export_keeps_the_previous_file(long_log, tmp_path, sig, code, flag, name):
+def test_an_interrupted_export_keeps_the_previous_file(long_log, tmp_path, sig, code, flag, name, point):
+    """At two points: early in the replay (before an .rrd or .mp4 is opened) and once the
+    temporary output exists (the annotated .mcap is written while replaying)."""
     target = tmp_path / name
     target.write_bytes(b"the previous export")
-    rc, err = _interrupt([OFFNAO, "replay", str(long_log), flag, str(target)], sig, target, wait_for_tmp=True)
+    rc, err = _interrupt([OFFNAO, "replay", str(long_log), flag, str(target)], sig, target,
+                         wait_for_tmp=point == "writing")
     assert rc == code, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert target.read_bytes() == b"the previous export"
