@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -50,6 +51,43 @@ class ScenarioResult:
         return json.loads(json.dumps(asdict(self), default=float))
 
 
+class _Stopped(KeyboardInterrupt):
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _Deferred:
+    """While a scenario runs, SIGINT, SIGTERM and SIGHUP only set a flag, acted on at the
+    next frame boundary: a signal in the middle of writing a record would leave a log that
+    ends in half a record (the main thread only; elsewhere signals behave as before)."""
+
+    SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None)
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self._old: dict = {}
+
+    def _set(self, signum, _frame) -> None:
+        self.signum = self.signum or signum
+
+    def __enter__(self) -> "_Deferred":
+        for s in self.SIGNALS:
+            try:
+                old = signal.getsignal(s)
+                if old is signal.SIG_IGN:        # an ignored signal stays ignored
+                    continue
+                signal.signal(s, self._set)
+                self._old[s] = old
+            except (ValueError, OSError):        # not the main thread
+                pass
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old)
+
+
 def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[StepFn],
                  step_config: Any, skill_config: Optional[BehaviourConfig] = None,
                  progress: bool = False, preset: str = "physical", field: str = "spl2011",
@@ -75,6 +113,14 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
         raise ValueError(f"scenario {name!r} needs a pipeline step")
     meta = {"source": "sim2d", "scenario": name, "seed": str(seed), "preset": preset, "field": field,
             "params": json.dumps(p, sort_keys=True)}
+    stop = _Deferred()
+    with stop:                                 # from the log's first byte to its last
+        return _staged(name, p, seed, out, meta, cfg, step, step_config, skill_config, progress, preset,
+                       field, stop)
+
+
+def _staged(name, p, seed, out, meta, cfg, step, step_config, skill_config, progress, preset, field,
+            stop: "_Deferred") -> ScenarioResult:
     rec = Recorder(out, metadata=meta)
     try:
         sim = Simulation(cfg, step or _no_step, step_config, rec, seed, skill_config=skill_config)
@@ -90,8 +136,16 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     interrupted = False
     signum = 0
     t0 = time.perf_counter()
+
+    def frame_done(n: int) -> None:            # between frames: the log holds whole records
+        if stop.signum:
+            raise _Stopped(stop.signum)
+        if bar is not None:
+            bar.update(n)
+
     try:
-        trials = mod.stage(sim, progress=bar.update if bar is not None else None, **p)
+        frame_done(0)                          # a signal while the log was being opened
+        trials = mod.stage(sim, progress=frame_done, **p)
     except KeyboardInterrupt as e:             # SIGINT, or SIGTERM/SIGHUP unwound the same way
         interrupted = True
         signum = int(getattr(e, "signum", 2))

@@ -71,7 +71,10 @@ def long_log(tmp_path_factory):
 def _interrupt(cmd, sig, target: Path, wait_for_tmp: bool, timeout_s=60.0):
     """Start ``cmd``, send ``sig`` once its temporary output exists (or after a moment) and return
     (exit code, stderr)."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a test run started in the background by a script inherits SIGINT ignored, and Python
+    # keeps an ignored SIGINT ignored: give the command the default, as a terminal would
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.monotonic()
     pattern = f".{target.name}.offnao-*.tmp"
     while time.monotonic() - t0 < timeout_s and proc.poll() is None:
