@@ -26,6 +26,7 @@ from filters import ukf
 from filters.config import FilterConfig
 from filters.models import (  # noqa: F401 - re-exported: the models' public home was this module
     add_head_noise,
+    chosen,
     fx_moving,
     head_inflation,
     hx_position,
@@ -391,12 +392,7 @@ def estimate(tick: Tick, st: BallState, w: float) -> r.BallEstimate:
                               field_y_mm=float(py), valid=False)
     moving = r.ModeEstimate(x=st.moving.x.tolist(), cov=st.moving.P.tolist())
     stationary = r.ModeEstimate(x=st.stationary.x.tolist(), cov=st.stationary.P.tolist())
-    if st.mode == "moving":
-        x, y, vx, vy = moving.x
-        cov = moving.cov
-    else:
-        (x, y), vx, vy = stationary.x, 0.0, 0.0
-        cov = stationary.cov
+    x, y, vx, vy, cov = chosen(st.mode, moving, stationary)
     fx, fy = to_field(x, y, px, py, pth)
     return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=float(w), x_mm=x, y_mm=y,
                           vx_mm_s=vx, vy_mm_s=vy, cov=cov, moving=moving, stationary=stationary,

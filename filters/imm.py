@@ -43,6 +43,7 @@ from filters import ukf
 from filters.config import FilterConfig
 from filters.models import (
     add_head_noise,
+    chosen,
     fx_moving,
     linear_update,
     mahalanobis2,
@@ -326,16 +327,11 @@ def estimate(tick: Tick, st: ImmState, cfg: Optional[FilterConfig] = None) -> r.
     xs, Ps = st.x[STATIONARY], st.P[STATIONARY]
     moving = r.ModeEstimate(x=xm.tolist(), cov=Pm.tolist())
     stationary = r.ModeEstimate(x=xs[:2].tolist(), cov=Ps[:2, :2].tolist())
-    if st.mode == "moving":
-        x, y, vx, vy = moving.x
-        cov = moving.cov
-    else:
-        (x, y), vx, vy = stationary.x, 0.0, 0.0
-        cov = stationary.cov
+    x, y, vx, vy, cov = chosen(st.mode, moving, stationary)
     if cfg is not None and cfg.imm_combined_position:        # the IMM's output: mixture of both models
         a, b = st.mu
-        d0, d1 = xm[:2] - (a * xm[:2] + b * xs[:2]), xs[:2] - (a * xm[:2] + b * xs[:2])
         mix = a * xm[:2] + b * xs[:2]
+        d0, d1 = xm[:2] - mix, xs[:2] - mix
         C = a * (Pm[:2, :2] + np.outer(d0, d0)) + b * (Ps[:2, :2] + np.outer(d1, d1))
         x, y = float(mix[0]), float(mix[1])
         cov = (0.5 * (C + C.T)).tolist()

@@ -148,6 +148,15 @@ class TickInputs:
     rejected: bool                             # a detection that was unusable (non-finite, too far)
 
 
+def chosen(mode: str, moving: r.ModeEstimate, stationary: r.ModeEstimate) -> tuple:
+    """The output's (x, y, vx, vy, cov) from the reported mode: the stationary one has no velocity."""
+    if mode == "moving":
+        x, y, vx, vy = moving.x
+        return x, y, vx, vy, moving.cov
+    (x, y), vx, vy = stationary.x, 0.0, 0.0
+    return x, y, vx, vy, stationary.cov
+
+
 def tick_inputs(tick: Tick, prev_time_ns: int, prev_odometry: Optional[r.Odometry],
                 prev_head: Optional[r.HeadAngles], cfg: FilterConfig) -> TickInputs:
     dt = min(max((tick.time_ns - prev_time_ns) * 1e-9, 0.0), cfg.max_dt_s)
