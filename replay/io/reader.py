@@ -20,7 +20,7 @@ import re
 import struct
 from collections import deque
 from dataclasses import dataclass, field
-from typing import IO, Iterable, Iterator, Optional
+from typing import IO, Callable, Iterable, Iterator, Optional
 
 import msgspec
 from mcap.exceptions import McapError
@@ -187,7 +187,10 @@ class LogReader:
     """Typed, log-time-ordered messages of one log, streamed.
 
     ``topics``: exact topic names to keep; ``robots``: player numbers to keep (robot-less
-    topics such as /game are always kept); ``start_ns``/``end_ns``: a half-open time range.
+    topics such as /game are always kept); ``select``: a predicate on topic names, asked
+    once per channel (False drops the channel's messages, as the other filters do);
+    ``start_ns``/``end_ns``: a half-open time range. ``topics_seen`` collects the topics
+    of the channels that messages were read on, kept or dropped.
     Out-of-order messages are put back in order within a window of ``reorder_window``
     messages; later stragglers are yielded anyway and counted in ``stats.non_monotonic``.
     ``fast``: the lean message path (module docstring); None takes ``$OFFNAO_FAST_READ``
@@ -198,10 +201,12 @@ class LogReader:
     def __init__(self, path: PathLike, *, topics: Optional[Iterable[str]] = None,
                  robots: Optional[Iterable[int]] = None, start_ns: Optional[int] = None,
                  end_ns: Optional[int] = None, reorder_window: int = 4096,
-                 fast: Optional[bool] = None) -> None:
+                 fast: Optional[bool] = None, select: Optional[Callable[[str], bool]] = None) -> None:
         self.path = str(path)
         self.topics = set(topics) if topics is not None else None
         self.robots = set(robots) if robots is not None else None
+        self.select = select
+        self.topics_seen: set[str] = set()
         self.start_ns = start_ns
         self.end_ns = end_ns
         self.reorder_window = reorder_window
@@ -405,11 +410,14 @@ class LogReader:
         and the channel's message encoding)."""
         schema = self._schemas.get(ch.schema_id)
         topic = ch.topic
+        self.topics_seen.add(topic)
         info = tp.parse(topic)
         robot = info.robot if info else None
         if self.topics is not None and topic not in self.topics:
             return (_SKIP, topic, robot, "", None, "", "")
         if self.robots is not None and robot is not None and robot not in self.robots:
+            return (_SKIP, topic, robot, "", None, "", "")
+        if self.select is not None and not self.select(topic):
             return (_SKIP, topic, robot, "", None, "", "")
         name = schema.name if schema else ""
         rtype = r.BY_SCHEMA_NAME.get(name)
@@ -504,7 +512,7 @@ class LogReader:
     def _skip_plan(self, f) -> Optional[dict]:
         """The chunks worth holding for a skip, by file offset, from a complete summary;
         None when there is nothing to skip (no filter, no summary, nothing cheap enough)."""
-        if self.topics is None and self.robots is None and self.end_ns is None:
+        if self.topics is None and self.robots is None and self.select is None and self.end_ns is None:
             return None
         at = f.tell()
         try:
@@ -595,11 +603,14 @@ class LogReader:
 
     def _typed(self, schema: Schema | None, ch: Channel, msg: Message) -> Optional[LogMessage]:
         topic = ch.topic
+        self.topics_seen.add(topic)
         info = tp.parse(topic)
         robot = info.robot if info else None
         if self.topics is not None and topic not in self.topics:
             return None
         if self.robots is not None and robot is not None and robot not in self.robots:
+            return None
+        if self.select is not None and not self.select(topic):
             return None
         if self.end_ns is not None and msg.log_time >= self.end_ns:
             return None

@@ -16,7 +16,7 @@ and held inputs, so a seek restarts from the nearest one instead of the start of
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Optional
 
@@ -80,6 +80,7 @@ class Replayer:
         self.checkpoints: list[Checkpoint] = []
         self.warnings = ReplayWarnings()
         self.seen_robots: set[int] = set()  # robots with a tick in the log, replayed or not
+        self._infos: dict[str, Optional[tp.TopicInfo]] = {}
         LogReader(self.path)  # fail early (LogError) on a file that is not MCAP
 
     def __iter__(self) -> Iterator[TickResult]:
@@ -93,7 +94,9 @@ class Replayer:
         if start is None and record_checkpoints:  # a fresh full run: its checkpoints replace any
             self.checkpoints = []
             self.warnings = ReplayWarnings()
-        reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None)
+        # the reader drops what no stepped robot needs, unless a tap sees every message
+        reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None,
+                           select=self._reads if tap is None and not self._steps_all() else None)
         self.warnings.read = reader.stats
         world, states = cp.world, dict(cp.states)
         history = {k: deque(v, maxlen=64) for k, v in cp.packets.items()}
@@ -125,6 +128,9 @@ class Replayer:
                         t, world, dict(states), {k: tuple(v) for k, v in history.items()}, ticks))
                 continue
             group.append(msg)
+        # robots whose messages the reader dropped still count as in the log
+        self.seen_robots.update(info.robot for info in map(self._info, reader.topics_seen)
+                                if info is not None and info.suffix == "vision/ball" and info.kind == "input")
 
     @staticmethod
     def _grouped(reader: LogReader) -> Iterator[Optional[LogMessage]]:
@@ -140,12 +146,12 @@ class Replayer:
     def _process(self, group: list[LogMessage], world: HeldWorld, states: dict[int, Any],
                  history: dict[int, deque]) -> tuple[HeldWorld, list[TickResult]]:
         visions: list[LogMessage] = []
-        outputs: list[LogMessage] = []
+        outputs: list[tuple[LogMessage, str]] = []
         inputs: list = []
         for msg in group:
             if msg.status != "ok":
                 continue
-            info = tp.parse(msg.topic)
+            info = self._info(msg.topic)
             if info is None or info.kind == "logged":
                 continue
             if info.suffix == "vision/ball":
@@ -155,11 +161,11 @@ class Replayer:
             if info.suffix == "vision/ball":
                 visions.append(msg)
             elif info.kind == "output":
-                outputs.append(msg)
+                outputs.append((msg, _OUT_FIELDS[info.suffix]))
             else:
                 inputs.append((info.suffix, msg.robot, msg.record))
         world = world.apply_all(inputs)
-        results: list[TickResult] = []
+        stepped: list[tuple[Tick, Outputs, Any]] = []
         by_robot: dict[int, list[int]] = {}
         for msg in visions:
             robot = msg.robot
@@ -169,27 +175,45 @@ class Replayer:
             state, out = self.step(states.get(robot), tick, self.config)
             states[robot] = state
             history.setdefault(robot, deque(maxlen=64)).append((tick.time_ns, out.packet))
-            by_robot.setdefault(robot, []).append(len(results))
-            results.append(TickResult(tick=tick, outputs=out, truth_ball=world.truth_ball,
-                                      truth_robots=world.truth_robots, images=held.images,
-                                      their_ball=held.their_ball, their_motion=held.their_motion))
+            by_robot.setdefault(robot, []).append(len(stepped))
+            stepped.append((tick, out, held))
         # the k-th logged output of a kind for a robot belongs to that robot's k-th tick here
+        logged: dict[int, dict[str, Any]] = {}
         used: dict[tuple[int, str], int] = {}
-        for msg in outputs:
-            name = _OUT_FIELDS[tp.parse(msg.topic).suffix]
+        for msg, name in outputs:
             k = used.get((msg.robot, name), 0)
             slots = by_robot.get(msg.robot, [])
             if k < len(slots):
                 used[(msg.robot, name)] = k + 1
-                results[slots[k]] = replace(results[slots[k]], **{name: msg.record})
-        if self.robots is not None:
-            results = [res for res in results if res.robot in self.robots]
-        return world, results
+                logged.setdefault(slots[k], {})[name] = msg.record
+        keep = self.robots
+        truth_ball, truth_robots = world.truth_ball, world.truth_robots
+        return world, [TickResult(tick=tick, outputs=out, truth_ball=truth_ball, truth_robots=truth_robots,
+                                  images=held.images, their_ball=held.their_ball, their_motion=held.their_motion,
+                                  **logged.get(i, {}))
+                       for i, (tick, out, held) in enumerate(stepped) if keep is None or tick.robot in keep]
+
+    def _info(self, topic: str) -> Optional[tp.TopicInfo]:
+        """``topics.parse``, once per topic name."""
+        try:
+            return self._infos[topic]
+        except KeyError:
+            info = self._infos[topic] = tp.parse(topic)
+            return info
+
+    def _reads(self, topic: str) -> bool:
+        """The reader's channel filter when only some robots are stepped: their topics,
+        every robot's ground truth (drawn with each tick) and the robot-less topics."""
+        info = self._info(topic)
+        return info is None or info.robot is None or info.kind == "truth" or info.robot in self.robots
+
+    def _steps_all(self) -> bool:
+        return self.robots is None or self.team == "recomputed"
 
     def _steps(self, robot: Optional[int]) -> bool:
         """Whether this robot's messages are stepped: all with --team recomputed (teammates'
         recomputed packets are needed), else only the selected robots."""
-        return robot is None or self.robots is None or self.team == "recomputed" or robot in self.robots
+        return robot is None or self._steps_all() or robot in self.robots
 
     @staticmethod
     def _recomputed(packet: r.TeamPacket, history: dict[int, deque]) -> r.TeamPacket:
