@@ -95,7 +95,11 @@ def rolling_speed(st: ImmState, cfg: FilterConfig) -> float:
     the speed then, less the rolling deceleration over the time unseen. The moving model's own
     mean velocity is not used for this: with its covariance grown while unseen, the clamped
     deceleration (a ball stops rather than reverses) makes its mean decay far slower."""
-    return max(0.0, st.seen_speed_mm_s - cfg.decel_mm_s2 * st.unseen_s)
+    return _rolled(st.seen_speed_mm_s, st.unseen_s, cfg)
+
+
+def _rolled(seen_speed_mm_s: float, unseen_s: float, cfg: FilterConfig) -> float:
+    return max(0.0, seen_speed_mm_s - cfg.decel_mm_s2 * unseen_s)
 
 
 def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = False) -> np.ndarray:
@@ -135,20 +139,28 @@ def _init(z: np.ndarray, R: np.ndarray, cfg: FilterConfig, v: Optional[np.ndarra
 
 
 def _mix(x, P, mu, Pi) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-    """The mixed starting point of each model, and the predicted probabilities c."""
+    """The mixed starting point of each model, and the predicted probabilities c.
+
+    Both models at once: W[i, j] = Pi_ij mu_i / c_j (the identity column where c_j = 0),
+    m_j = sum_i W_ij x_i, P0_j = sum_i W_ij (P_i + (x_i - m_j)(x_i - m_j)^T)."""
     mu = np.asarray(mu)
     c = Pi.T @ mu                                        # c_j = sum_i Pi_ij mu_i
-    x0, P0 = [], []
-    for j in range(2):
-        w = Pi[:, j] * mu / c[j] if c[j] > 0.0 else np.array([1.0 if i == j else 0.0 for i in range(2)])
-        m = w[0] * x[0] + w[1] * x[1]
-        S = np.zeros((4, 4))
-        for i in range(2):
-            d = x[i] - m
-            S += w[i] * (P[i] + np.outer(d, d))
-        x0.append(m)
-        P0.append(0.5 * (S + S.T))
-    return x0, P0, c
+    if c[0] > 0.0 and c[1] > 0.0:
+        W = Pi * mu[:, None] / c
+    else:
+        W = Pi * mu[:, None]
+        for j in range(2):
+            if c[j] > 0.0:
+                W[:, j] /= c[j]
+            else:
+                W[:, j] = (1.0, 0.0) if j == 0 else (0.0, 1.0)
+    X, Ps = np.stack(x), np.stack(P)                     # (i, 4), (i, 4, 4)
+    M = W.T @ X                                          # (j, 4)
+    D = X[None, :, :] - M[:, None, :]                    # (j, i, 4)
+    WT = W.T
+    S = (WT @ Ps.reshape(2, 16)).reshape(2, 4, 4) + (D.transpose(0, 2, 1) * WT[:, None, :]) @ D
+    S = 0.5 * (S + S.transpose(0, 2, 1))
+    return [M[0], M[1]], [S[0], S[1]], c
 
 
 def _predict(x0, P0, inp, cfg: FilterConfig) -> tuple[list[np.ndarray], list[np.ndarray], int]:
@@ -236,13 +248,13 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             mu, used = (0.1, 0.9), True
     else:
         if inp.dt > 0.0 or inp.dodo is not None or inp.dhead is not None:
-            speed = rolling_speed(replace(prev, unseen_s=prev.unseen_s + inp.dt), cfg)
+            speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
             x0, P0, c = _mix(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick))
             xp, Pp, rep = _predict(x0, P0, inp, cfg)
             repairs += rep
-            if all(math.isfinite(float(a.sum()) + float(b.sum())) for a, b in zip(xp, Pp)):
+            if math.isfinite(float(xp[0].sum()) + float(xp[1].sum()) + float(Pp[0].sum()) + float(Pp[1].sum())):
                 x, P, mu = tuple(xp), tuple(Pp), (float(c[0]), float(c[1]))
             else:
                 repairs += 1                              # keep the last sound state
