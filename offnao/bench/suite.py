@@ -57,6 +57,13 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     out["replay_goalie_only_ticks_per_s"] = round(_ticks(goalie) / goalie.wall_s, 1)
     out["goalie_only_speedup"] = round(cold.wall_s / goalie.wall_s, 2)
     notes["goalie_only_speedup"] = "wall time of all robots over wall time of --robot 1, same log"
+    # the same on the 10-minute 5-robot match: process start and imports weigh less, and the
+    # goalie is one robot of five rather than of three
+    all10 = timing.offnao("replay", c.match10, "--json")
+    goalie10 = timing.offnao("replay", c.match10, "--robot", 1, "--json")
+    out["replay_ticks_per_s_match10"] = round(_ticks(all10) / all10.wall_s, 1)
+    out["goalie_only_speedup_match10"] = round(all10.wall_s / goalie10.wall_s, 2)
+    notes["goalie_only_speedup_match10"] = "as goalie_only_speedup, on match10 (5 robots)"
     jobs = timing.offnao("replay", c.match2, "--jobs", 2, "--json")
     out["jobs2_speedup"] = round(cold.wall_s / jobs.wall_s, 2)
     notes["jobs2_speedup"] = ("wall time of one process over --jobs 2 (the log's robots on 2 processes), "
