@@ -432,3 +432,22 @@ def test_robot_rule_minimum_approach_speed_and_reasons(t, vx, min_speed, action,
     assert ic.action == action and ic.distance_mm == 1000.0
     if why is not None:
         assert ic == Intercept(None, None, 1000.0, why, approach_mm_s=-vx)
+
+
+# ------------------------------------------------------------------ the decision record (behaviour.common)
+def test_the_penalty_goalie_has_no_why_not_line_where_it_considers_no_block():
+    # set state, not-ready stance, a held block: the rule is not considered, the line is ""
+    # (docs/behaviour.md "Why not"; kills common.decision mutant 2: a non-empty default)
+    from behaviour import goalie_step
+    from behaviour.goalie import GoalieMemory
+
+    import goalie_kit as k
+    phys = behaviour_preset("physical")
+    at = k.pose(-2950.0, 0.0, 0.0)
+    shot = k.ball(1000.0, 0.0, -1500.0, 0.0, at=at)
+    cases = [(None, dict(state="set", stance="sit"), "stand"),
+             (None, dict(stance="fallen"), "none"),
+             (GoalieMemory(penalty_block="dive_left", penalty_block_ns=0), dict(stance="sit"), "dive_left")]
+    for m, tk, action in cases:
+        _, d = goalie_step(m, k.tick(0, at=at, phase="penalty_shootout", **tk), shot, k.team(), phys)
+        assert (d.state, d.action, d.why_not) == ("penalty", action, ""), tk

@@ -642,3 +642,38 @@ def test_ball_known_resets_the_search_and_unseen_resets_the_streak():
     m, d = step(GoalieMemory(lost_since_ns=5, osc_dir=1, seen_streak=9), k.ball(3000.0, 0.0, seen=False,
                                                                               frames_since_seen=3))
     assert (m.lost_since_ns, m.osc_dir, m.seen_streak) == (None, 0, 0)
+
+
+# ------------------------------------------------------------------ the robot's own penalty (rule 2)
+def _penalised(m, penalised, at, frame=0, **pen):
+    from replay.core.records import PenaltyState
+    t = msgspec.structs.replace(k.tick(frame, at=at), penalty=PenaltyState(penalised=penalised, **pen))
+    return goalie_step(m, t, k.lost_ball(), k.team(), SEED)
+
+
+def test_a_penalised_goalie_forgets_attack_scan_and_block_and_repositions_after_a_penalty():
+    # kills _Step.run mutants 51, 52, 55-58, 60, 62, 63, 66, 68, 79, 80
+    m0 = GoalieMemory(attacking=True, striker=StrikerMemory(kicks=2), localise_start_ns=5, localise_rule=2,
+                      confirm_action="squat", confirm_count=3, block_action="squat", block_ns=1)
+    at = k.pose(-2600.0, 300.0, 0.0)                      # in the box, 300 mm left of the centre target
+    m, d = _penalised(m0, True, at, reason="pushing")     # the GameController gives no time left
+    check(d, state="penalised", action="stand", head=HeadCommand(mode="scan", camera="top"))
+    assert d.reason == "penalised (pushing): stand still; reposition to the goal centre when back (§4.1.6)"
+    assert m.attacking is False and m.striker is None
+    assert m.localise_start_ns is None and m.localise_rule == 0 and type(m.localise_rule) is int
+    assert (m.confirm_action, m.confirm_count, m.block_action, m.block_ns) == (None, 0, None, None)
+    assert (m.reposition, m.reposition_why) == (True, "after a penalty")
+    m, d = _penalised(m, False, at, frame=1)              # back: walk 300 mm right to (-2600, 0)
+    check(d, state="reposition", action="walk", head=HeadCommand(mode="scan", camera="top"),
+          walk=WalkCommand(forward_mm=0.0, left_mm=-300.0, turn_rad=0.0),
+          target_x_mm=-2600.0, target_y_mm=0.0, target_theta_rad=0.0)
+    assert d.reason.startswith("reposition (after a penalty): walk to the goal centre (-2600, 0), 300 mm")
+
+
+def test_with_no_ball_the_why_not_line_names_the_middle_block_even_with_no_squat_band():
+    # no ball, so no side: the nearest block is the squat, also when squat_half_width_mm = 0
+    # (kills _Step.intercept mutant 127: a made-up ball y of 1 mm asked for dive_left)
+    cfg = dataclasses.replace(SEED, squat_half_width_mm=0.0)
+    _, d = step(None, k.lost_ball(1000), cfg=cfg)
+    assert d.state == "find_ball"
+    assert d.why_not == "squat not taken: own ball ✗ (unseen 1000 frames)"
