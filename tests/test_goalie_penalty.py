@@ -3,6 +3,7 @@ keeps the block after it (never moves again)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -127,3 +128,25 @@ def test_penalty_scan_pitch_sees_the_spot_in_the_simulated_bottom_camera(stance)
     h = camera_height(stance, cam)
     assert in_view(cam, h, 0.0, SEED.penalty_scan_pitch_rad, d, 0.0, 6500.0)
     assert not in_view(cam, h, 0.0, -SEED.penalty_scan_pitch_rad, d, 0.0, 6500.0)  # sign flipped: no
+
+
+# The "why not" line of the penalty goalie's non-blocking ticks (behaviour/whynot.py): the
+# nearest block is the ball's side before there is a crossing point, and the centre (squat)
+# when there is no ball at all. Expected lines worked by hand from the ball placed.
+def test_penalty_why_not_when_the_ball_is_stale_or_stationary_names_the_balls_side():
+    # kills behaviour.penalty.penalty_step 24, 39, 169, 173 (stale), 39, 186, 190 (stationary)
+    stale = k.ball(500.0, -2600.0, seen=False, frames_since_seen=SEED.penalty_lost_frames + 1, at=GOALIE)
+    m, d = pstep(None, 0, stale)
+    assert d.action == "sit" and d.why_not == f"dive_right not taken: own ball ✗ (unseen {SEED.penalty_lost_frames + 1} frames)"
+    for cfg in (SEED, PHYS):
+        m, d = pstep(None, 0, k.ball(1200.0, 300.0, at=GOALIE), cfg)     # on the spot, 300 mm to the left
+        assert d.action == "sit" and "stationary" in d.reason
+        assert d.why_not == "dive_left not taken: own ball ✓, moving ✗ (stationary mode)"
+
+
+def test_penalty_why_not_without_any_ball_names_the_centre_block():
+    # kills behaviour.penalty.penalty_step 41: no ball, no side; even with no squat zone
+    # (squat_half_width_mm 0, allowed) the centre is a squat, not a dive
+    for cfg in (SEED, dataclasses.replace(SEED, squat_half_width_mm=0.0)):
+        m, d = pstep(None, 0, k.lost_ball(), cfg)
+        assert d.why_not == "squat not taken: own ball ✗ (unseen 1000 frames)"

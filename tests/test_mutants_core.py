@@ -230,3 +230,62 @@ def test_range_check_edges():
     assert Range().check("anything") and Range().check(True)
     assert Range(choices=("a", "b")).check("b") and not Range(choices=("a", "b")).check("c")
     assert Range(subset=("a", "b")).check("a,,b") and not Range(subset=("a", "b")).check("a,c")
+
+
+# ------------------------------------------------------------------ more: float64 out, long values cut, raw values
+# A numpy float wider than float64 (x86's 80-bit long double) would otherwise carry through
+# the arithmetic and come out as long double: the stacked functions convert their inputs.
+# Kills geometry rotate_many 8, 10; to_field_many 8, 10; rotate_cov_many 4, 6; polar_to_xy_many 3, 5
+# (on a platform whose long double is float64 the dtype check cannot tell, the values still hold).
+def test_stacked_geometry_computes_in_float64_even_from_long_double_input():
+    q = np.pi / 2
+    v = np.array([[1.0, 2.0], [3.0, -1.0]], dtype=np.longdouble)
+    rot = g.rotate_many(np.array([q, np.pi]), v)
+    assert rot.dtype == np.float64 and rot.shape == (2, 2)
+    np.testing.assert_allclose(rot, [[-2.0, 1.0], [-3.0, 1.0]], rtol=0, atol=1e-12)   # +90 deg, 180 deg
+    pose = np.array([[100.0, -50.0, q], [0.0, 0.0, 0.0]])
+    fld = g.to_field_many(pose, v)
+    assert fld.dtype == np.float64
+    np.testing.assert_allclose(fld, [[100.0 - 2.0, -50.0 + 1.0], [3.0, -1.0]], rtol=0, atol=1e-12)
+    fld3 = g.to_field_many(pose, np.stack([v, -v], 1))                                # (N, K, 2)
+    assert fld3.dtype == np.float64 and fld3.shape == (2, 2, 2)
+    np.testing.assert_allclose(fld3[0, 1], [100.0 + 2.0, -50.0 - 1.0], rtol=0, atol=1e-12)
+    cov = np.array([[[4.0, 1.0], [1.0, 2.0]]] * 2, dtype=np.longdouble)
+    rc = g.rotate_cov_many(np.array([q, 0.0]), cov)
+    assert rc.dtype == np.float64
+    # R(90) C R(90)^T swaps the variances and negates the covariance
+    np.testing.assert_allclose(rc, [[[2.0, -1.0], [-1.0, 4.0]], [[4.0, 1.0], [1.0, 2.0]]], rtol=0, atol=1e-12)
+    pol = g.polar_to_xy_many(np.array([2.0, 3.0], dtype=np.longdouble), np.array([q, np.pi]))
+    assert pol.dtype == np.float64
+    np.testing.assert_allclose(pol, [[0.0, 2.0], [-3.0, 0.0]], rtol=0, atol=1e-12)
+    empty = np.empty((0, 2), dtype=np.longdouble)
+    assert g.rotate_many(np.empty(0), empty).shape == (0, 2) and g.rotation_many(np.empty(0)).shape == (0, 2, 2)
+    assert g.polar_to_xy_many(np.empty(0, dtype=np.longdouble), np.empty(0)).dtype == np.float64
+
+
+# Kills params._show 4, 5, 6, 7: a value's repr is shown whole up to 40 characters, beyond
+# that its first 20 characters and its length.
+def test_a_long_value_in_a_config_message_is_cut_to_20_characters_and_its_length():
+    @dataclasses.dataclass(frozen=True)
+    class K:
+        s: str = param("x", choices=("x", "y"), cite="(ours) s")
+        n: float = param(1.0, le=5.0, cite="(ours) n")
+
+    def message(**bad):
+        with pytest.raises(ConfigError) as e:
+            validate(dataclasses.replace(K(), **bad))
+        return str(e.value)
+
+    forty = "a" * 38                                   # repr with its quotes: 40 characters
+    assert message(s=forty) == f"s = '{forty}' is out of range: allowed one of x, y"
+    assert message(s="b" * 39) == "s = '" + "b" * 19 + "...(41 characters) is out of range: allowed one of x, y"
+    # the docstring's case: an int of 1e308 has 309 digits
+    assert message(n=10 ** 308) == "n = 1" + "0" * 19 + "...(309 characters) is out of range: allowed <= 5"
+
+
+# Kills outputs._plain 2: only records (msgspec structs) are turned into plain values; raw
+# values are compared as they are, type-exact (msgspec would make bytes base64 text, a set a list).
+def test_first_difference_compares_raw_values_as_they_are():
+    assert first_difference(b"ab", "YWI=") == ("(record)", b"ab", "YWI=")
+    assert first_difference({1, 2}, [1, 2]) == ("(record)", {1, 2}, [1, 2])
+    assert first_difference(b"a", b"b", "data") == ("data", b"a", b"b")
