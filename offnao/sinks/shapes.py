@@ -77,6 +77,12 @@ def ellipse_axes(cov: np.ndarray, n_sigma: float = N_SIGMA) -> tuple[np.ndarray,
     angle_rad of the major axis from +x), closed form for symmetric 2x2 (non-finite
     entries count as 0, negative eigenvalues as 0)."""
     cov = np.asarray(cov, dtype=np.float64).reshape(-1, 2, 2)
+    if len(cov) == 1:                       # one ellipse (the video's): scalar arithmetic
+        a, b01, b10, c = (v if math.isfinite(v) else 0.0 for v in cov.reshape(4).tolist())
+        b = 0.5 * (b01 + b10)
+        mid, rad = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
+        return (np.array([n_sigma * math.sqrt(max(mid + rad, 0.0))]),
+                np.array([n_sigma * math.sqrt(max(mid - rad, 0.0))]), np.array([0.5 * math.atan2(2.0 * b, a - c)]))
     cov = np.where(np.isfinite(cov), cov, 0.0)
     a, c = cov[:, 0, 0], cov[:, 1, 1]
     b = 0.5 * (cov[:, 0, 1] + cov[:, 1, 0])
@@ -92,8 +98,12 @@ def cov_ellipses(mean: np.ndarray, cov: np.ndarray, n_sigma: float = N_SIGMA,
 
     Rotated ellipses (Rerun's Ellipses2D has no rotation, so they are drawn as line strips).
     A non-finite or non-positive covariance gives a degenerate polygon at the mean."""
+    return _ellipse_polygons(mean, *ellipse_axes(cov, n_sigma), n)
+
+
+def _ellipse_polygons(mean: np.ndarray, major: np.ndarray, minor: np.ndarray, ang: np.ndarray,
+                      n: int = ELLIPSE_POINTS) -> np.ndarray:
     mean = np.asarray(mean, dtype=np.float64).reshape(-1, 2)
-    major, minor, ang = ellipse_axes(cov, n_sigma)
     u = _unit_circle(n)
     ca, sa = np.cos(ang)[:, None], np.sin(ang)[:, None]
     ex, ey = major[:, None] * u[None, :, 0], minor[:, None] * u[None, :, 1]
@@ -185,7 +195,8 @@ def uncertainty(centre: np.ndarray, cov: Optional[np.ndarray] = None, var: Optio
     """The N_SIGMA outlines of N estimates, clipped to the field, and their largest semi-axis:
     covariance ellipses (cov (N, 2, 2)) or circles of radius n_sigma sqrt(var) (var (N,))."""
     if cov is not None:
-        poly, radius = cov_ellipses(centre, cov, n_sigma), ellipse_axes(cov, n_sigma)[0]
+        axes = ellipse_axes(cov, n_sigma)
+        poly, radius = _ellipse_polygons(centre, *axes), axes[0]
     else:
         radius = n_sigma * np.sqrt(np.clip(np.asarray(var, dtype=np.float64).reshape(-1), 0, None))
         poly = circles(centre, radius)

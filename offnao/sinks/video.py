@@ -61,6 +61,8 @@ class FieldCanvas:
         self.scale = min(w / (xmax - xmin), fh / (ymax - ymin))
         self.cx = w / 2 - self.scale * (xmin + xmax) / 2
         self.cy = fh / 2 + self.scale * (ymin + ymax) / 2
+        self._sign = np.array([self.scale, -self.scale])
+        self._offset = np.array([self.cx, self.cy])
         self.background = self._background()
 
     # pixel coordinates are clipped to this many pixels off the canvas (OpenCV draws in int32
@@ -69,13 +71,24 @@ class FieldCanvas:
 
     def px(self, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, dtype=np.float64)
-        out = np.empty(xy.shape, dtype=np.int32)
-        with np.errstate(over="ignore", invalid="ignore"):
-            u = np.nan_to_num(np.rint(self.cx + self.scale * xy[..., 0]), nan=0.0)
-            v = np.nan_to_num(np.rint(self.cy - self.scale * xy[..., 1]), nan=0.0)
-        out[..., 0] = np.clip(u, -self.PX_LIMIT, self.PX_LIMIT)
-        out[..., 1] = np.clip(v, -self.PX_LIMIT, self.PX_LIMIT)
-        return out
+        if xy.shape == (2,):                                  # one point: scalar arithmetic
+            return np.array(self.pt(xy[0], xy[1]), dtype=np.int32)
+        a = xy * self._sign
+        a += self._offset
+        np.clip(a, -self.PX_LIMIT, self.PX_LIMIT, out=a)     # inf -> the limit; nan stays nan
+        np.rint(a, out=a)
+        nan = a != a
+        if nan.any():
+            a[nan] = 0.0
+        return a.astype(np.int32)
+
+    def pt(self, x: float, y: float) -> tuple[int, int]:
+        """One field point (mm) as pixel coordinates, clipped like ``px``."""
+        lim = self.PX_LIMIT
+        u, v = self.cx + self.scale * float(x), self.cy - self.scale * float(y)
+        u = 0 if u != u else int(round(min(max(u, -lim), lim)))
+        v = 0 if v != v else int(round(min(max(v, -lim), lim)))
+        return u, v
 
     def mm(self, length_mm: float, minimum: int = 1) -> int:
         v = length_mm * self.scale
@@ -180,18 +193,20 @@ def draw_truth(img: np.ndarray, cv: FieldCanvas, res: Any) -> None:
         cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), (0, 0, 0), 1, aa)
 
 
-def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays) -> None:
+def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int = -1,
+            role: Optional[str] = None) -> None:
     y0 = cv.height - CAPTION_PX
     t = res.time_ns / 1e9
+    role = a.role if role is None else role
     line1 = f"t {t:9.3f} s  frame {res.frame}  robot {a.robot}"
-    if a.role:
-        line1 += f" ({a.role})"
-    line1 += f"  ball {a.mode[-1]}  w {a.w[-1]:.2e}"
-    if a.has_decision[-1]:
-        line1 += f"  state {a.state[-1]} -> {a.action[-1]}"
-        if a.region[-1]:
-            line1 += f" [{a.region[-1]}]"
-    reason = a.reason[-1] if a.has_decision[-1] else ""
+    if role:
+        line1 += f" ({role})"
+    line1 += f"  ball {a.mode[i]}  w {a.w[i]:.2e}"
+    if a.has_decision[i]:
+        line1 += f"  state {a.state[i]} -> {a.action[i]}"
+        if a.region[i]:
+            line1 += f" [{a.region[i]}]"
+    reason = a.reason[i] if a.has_decision[i] else ""
     cv2.putText(img, line1, (8, y0 + 18), FONT, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     if reason:
         max_chars = max(10, int(cv.width / 7.2))
@@ -200,15 +215,18 @@ def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays) -> None:
         cv2.putText(img, reason, (8, y0 + 40), FONT, 0.45, (200, 230, 255), 1, cv2.LINE_AA)
 
 
-def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, RobotArrays], res: Any) -> np.ndarray:
-    """One BGR frame: the field, truth, every robot as last seen, the caption."""
+def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, tuple[RobotArrays, int]], res: Any,
+                 role: Optional[str] = None) -> np.ndarray:
+    """One BGR frame: the field, truth, every robot as last seen (its arrays and the row of
+    its latest tick), the caption."""
     img = cv.background.copy()
     draw_truth(img, cv, res)
     for rid in sorted(latest):
         if rid != follow:
-            draw_robot(img, cv, latest[rid])
-    draw_robot(img, cv, latest[follow])
-    caption(img, cv, res, latest[follow])
+            draw_robot(img, cv, *latest[rid])
+    a, i = latest[follow]
+    draw_robot(img, cv, a, i)
+    caption(img, cv, res, a, i, role)
     return img
 
 
@@ -235,7 +253,7 @@ def write_mp4(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011, r
 def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, crf: int,
             preset: str) -> VideoSummary:
     cols: dict[int, RobotColumns] = {}
-    latest: dict[int, RobotArrays] = {}
+    latest: dict[int, tuple[RobotArrays, int]] = {}
     frames = 0
     # Drawing (here) and encoding (a worker thread; PyAV's encode runs without the GIL)
     # overlap; the bounded queue keeps memory flat.
@@ -268,21 +286,17 @@ def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, 
         worker = threading.Thread(target=encoder, name="offnao-x264", daemon=True)
         worker.start()
         try:
+            role: Optional[str] = None
+            chunk: list = []
             for res in it:
+                chunk.append(res)
+                if len(chunk) >= BATCH:
+                    frames, role = _frames(chunk, follow, role, cols, latest, cv, q, frames, errors)
+                    chunk = []
                 if errors:
                     break
-                rid = res.robot
-                col = cols.get(rid)
-                if col is None:
-                    col = cols[rid] = RobotColumns(rid)
-                col.clear()
-                col.add(res)
-                latest[rid] = col.arrays()
-                if rid != follow:
-                    continue
-                img = render_frame(cv, follow, latest, res)
-                q.put((frames, cv2.cvtColor(img, cv2.COLOR_BGR2YUV_I420)))
-                frames += 1
+            if chunk and not errors:
+                frames, role = _frames(chunk, follow, role, cols, latest, cv, q, frames, errors)
         finally:
             q.put(None)
             worker.join()
@@ -291,3 +305,42 @@ def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, 
     if frames == 0:
         raise NothingToDraw(f"no ticks of robot {follow} to draw" if follow is not None else "no ticks to draw")
     return VideoSummary(frames, cv.width, cv.height, str(path), follow)
+
+
+# results turned into columns at a time: one RobotColumns.arrays() call per robot per batch
+# instead of one per tick (its numpy calls cost the same for 1 row or 1,000)
+BATCH = 512
+
+
+def _frames(chunk: list, follow: Optional[int], role: Optional[str], cols: dict[int, RobotColumns],
+            latest: dict[int, tuple[RobotArrays, int]], cv: FieldCanvas, q: queue.Queue, frames: int,
+            errors: list) -> tuple[int, Optional[str]]:
+    """Draw the followed robot's ticks of one batch of results, each with every robot as last
+    seen, and queue them for the encoder. Returns the frame count and the followed robot's role."""
+    by_robot: dict[int, list] = {}
+    for res in chunk:
+        by_robot.setdefault(res.robot, []).append(res)
+    arrays: dict[int, RobotArrays] = {}
+    for rid, rs in by_robot.items():
+        col = cols.get(rid)
+        if col is None:
+            col = cols[rid] = RobotColumns(rid)
+        col.clear()                                   # keeps the role and when it last saw the ball
+        for res in rs:
+            col.add(res)
+        arrays[rid] = col.arrays()
+    row = dict.fromkeys(by_robot, -1)
+    for res in chunk:
+        rid = res.robot
+        row[rid] += 1
+        latest[rid] = (arrays[rid], row[rid])
+        if rid != follow:
+            continue
+        if res.tick.info is not None:
+            role = res.tick.info.role
+        if errors:
+            break
+        img = render_frame(cv, follow, latest, res, role or "")
+        q.put((frames, cv2.cvtColor(img, cv2.COLOR_BGR2YUV_I420)))
+        frames += 1
+    return frames, role
