@@ -289,3 +289,19 @@ def test_first_difference_compares_raw_values_as_they_are():
     assert first_difference(b"ab", "YWI=") == ("(record)", b"ab", "YWI=")
     assert first_difference({1, 2}, [1, 2]) == ("(record)", {1, 2}, [1, 2])
     assert first_difference(b"a", b"b", "data") == ("data", b"a", b"b")
+
+
+# ------------------------------------------------------------------ RobotPose: the covariance is 3x3
+# Kills records.RobotPose.__post_init__ 1 (or -> and: three rows of the wrong length, or the wrong
+# number of rows of three, must each be refused) and 8 (the message lists at most 4 row lengths).
+@pytest.mark.parametrize("cov, text", [
+    ([[1.0, 0.0, 0.0], [0.0, 1.0], [0.0, 0.0, 1.0]], "cov must be 3x3, not 3 rows of [3, 2, 3]"),
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], "cov must be 3x3, not 2 rows of [3, 3]"),
+    ([[1.0, 0.0, 0.0, 0.0]] * 4, "cov must be 3x3, not 4 rows of [4, 4, 4, 4]"),
+    ([[0.0] * n for n in (1, 2, 3, 4, 5, 6)], "cov must be 3x3, not 6 rows of [1, 2, 3, 4]"),
+])
+def test_a_robot_pose_refuses_a_covariance_that_is_not_3x3(cov, text):
+    with pytest.raises(ValueError) as e:
+        r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=cov)
+    assert str(e.value) == text
+    assert r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=[[1.0, 0.0, 0.0]] * 3).cov == [[1.0, 0.0, 0.0]] * 3
