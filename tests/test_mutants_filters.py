@@ -1072,3 +1072,59 @@ def test_the_roll_out_moves_the_stationary_mode_but_keeps_its_run_of_outliers():
     st2, e2 = ball_step(st1, btick(2, d, h), PHYS)
     z, _ = ref_obs(d, h, 0.0, PHYS)
     assert e2.seen and e2.mode == "stationary" and st2.stationary.x.tolist() == pytest.approx(z.tolist(), abs=1e-9)
+
+
+# ------------------------------------------------------------------ survivors of the run at fa56c97 (docs/testing.md)
+def test_the_imm_preset_is_the_physical_one_with_the_imm_model_and_labelled_imm():
+    """filter_preset("imm"): the physical preset's constants with model "imm", labelled "imm"
+    (the label names the preset in outputs). Kills config.filter_preset 51."""
+    imm_cfg, phys = filter_preset("imm"), filter_preset("physical")
+    assert imm_cfg.preset == "imm" and imm_cfg.model == "imm"
+    assert dataclasses.replace(imm_cfg, preset="physical", model=phys.model) == phys
+
+
+def test_two_agreeing_outliers_at_the_same_instant_reinitialise_at_the_second_with_no_velocity():
+    """Item 6: two agreeing outliers re-initialise the moving mode; the two-point velocity
+    needs time between them. With the same time stamp (a duplicated frame: no time update, the
+    held outlier is 0 s old) the mode re-initialises at the second detection, v = 0 with the
+    prior variance, rather than fusing the two. Kills ball._outlier 23."""
+    st = _still(d=1500.0, h=0.0)
+    t = 30 * FRAME
+    st, e = ball_step(st, btick(30, math.hypot(1500.0, 350.0), math.atan2(350.0, 1500.0), t_ns=t), PHYS)
+    assert st.moving.outliers == 1 and not e.seen
+    d2, h2 = math.hypot(1500.0, 420.0), math.atan2(420.0, 1500.0)       # 70 mm on: agrees (within gate_chi2)
+    st, e = ball_step(st, btick(31, d2, h2, t_ns=t), PHYS)
+    z2, R2 = ref_obs(d2, h2, 0.0, PHYS)
+    assert e.seen and e.mode == "stationary"
+    np.testing.assert_allclose(st.moving.x, [z2[0], z2[1], 0.0, 0.0], rtol=1e-12, atol=1e-9)
+    P = np.zeros((4, 4))
+    P[:2, :2] = R2
+    P[2, 2] = P[3, 3] = PHYS.init_vel_var_mm2_s2
+    np.testing.assert_allclose(st.moving.P, P, rtol=1e-9, atol=1e-9)
+
+
+def test_a_two_point_reinitialisation_that_is_not_positive_definite_falls_back_to_the_detection():
+    """Noise-free detections (sigmas 0, r_floor 1e-12 mm^2): the held outlier's own noise,
+    1e-12 mm^2, is below the rounding of the agreement allowance it carries ((3000 mm/s x dt)^2
+    per frame, ~1e4 mm^2, whose ulp is 1.8e-12), so taking the allowance back out leaves
+    rounding, not its R; the two-point posterior (eigenvalues ~1e-12 mm^2, computed from
+    ~4e3 mm^2 terms) is not positive definite as computed. The mode then re-initialises at the
+    detection as without reinit_velocity: v = 0, variance init_vel_var_mm2_s2, stationary
+    (the two-point velocity would be ~3000 mm/s). Kills ball._init_two_point 48 and 55-61."""
+    cfg = dataclasses.replace(PHYS, sigma_d_frac=0.0, sigma_d_mm=0.0, sigma_h_rad=0.0, r_floor_mm2=1e-12)
+    st = _still(d=1500.0, h=0.0, cfg=cfg)
+    st, e = ball_step(st, btick(30, math.hypot(1500.0, 350.0), math.atan2(350.0, 1500.0)), cfg)
+    st, e = ball_step(st, btick(31), cfg)
+    assert st.moving.outliers == 1 and not e.seen
+    g = (cfg.outlier_agree_speed_mm_s * FRAME * 1e-9) ** 2
+    Rc = (st.moving.cand_P + g * np.eye(2)) - (st.moving.cand_grow_mm2 + g) * np.eye(2)   # at the next frame
+    assert abs(Rc[0, 0] - 1e-12) > 0.5e-12                              # rounding, not the outlier's R
+    d2, h2 = math.hypot(1500.0, 550.0), math.atan2(550.0, 1500.0)        # 200 mm on in two frames
+    z2, R2 = ref_obs(d2, h2, 0.0, cfg)
+    st, e = ball_step(st, btick(32, d2, h2), cfg)
+    assert e.seen and e.mode == "stationary"
+    np.testing.assert_allclose(st.moving.x, [z2[0], z2[1], 0.0, 0.0], rtol=1e-12, atol=1e-9)
+    Pm = np.zeros((4, 4))
+    Pm[:2, :2] = R2
+    Pm[2, 2] = Pm[3, 3] = cfg.init_vel_var_mm2_s2
+    np.testing.assert_allclose(st.moving.P, Pm, rtol=1e-9, atol=1e-15)

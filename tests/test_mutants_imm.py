@@ -619,3 +619,83 @@ def test_kick_off_placement_happens_once_and_the_placed_ball_is_at_rest():
     assert s2.mu == pytest.approx(tuple(np.array(s1.mu) @ Pi), rel=1e-12)
     # a time update of the placed stationary model: its position variance grew by q_stat dt
     assert s2.P[1][0, 0] > s1.P[1][0, 0] and s2.x[1][:2].tolist() == pytest.approx(s1.x[1][:2].tolist())
+
+
+# ---------------------------------------------------------------- survivors of the run at fa56c97 (docs/testing.md)
+
+
+@pytest.mark.parametrize("certain", [0, 1])
+def test_with_one_model_certain_an_odometry_only_tick_keeps_both_models_their_own(certain):
+    """docs/filters.md IMM item 2 where a predicted probability c_j is 0: a checkpoint whose
+    other model is 4.5 m off the ball with a small covariance; one detection of the ball (no
+    time update) makes that model's probability exactly 0. A tick with only odometry (dt = 0:
+    the chain is the identity) then has c = mu = (1, 0) or (0, 1): neither model mixes with the
+    other (w_ij = Pi_ij mu_i / c_j where c_j > 0, the model's own column where c_j = 0), each
+    is carried by the odometry alone, the probabilities stay, and nothing is repaired.
+    Kills imm._mix 9, 20, 24, 29, 30."""
+    near, far = np.array([1500.0, 0.0, 300.0, 0.0]), np.array([6000.0, 0.0, 0.0, 0.0])
+    xs = (near, far) if certain == 0 else (far, near)
+    P = (np.diag([100.0, 100.0, 1e4, 1e4]), np.diag([100.0, 100.0, 1500.0 ** 2, 1500.0 ** 2]))
+    odo0 = r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0)
+    s0 = imm.ImmState(time_ns=0, odometry=odo0, x=xs, P=P, mu=(0.5, 0.5))
+    s1, e1 = ball_step(s0, tick(1, 1500.0, 0.0, t_ns=0, odo=(0.0, 0.0, 0.0)), IMM)
+    want_mu = (1.0, 0.0) if certain == 0 else (0.0, 1.0)
+    assert e1.seen and s1.mu == want_mu
+    s2, e2 = ball_step(s1, tick(2, t_ns=0, odo=(100.0, 0.0, 0.0)), IMM)
+    assert s2.repairs == s1.repairs and s2.mu == want_mu
+    for j in range(2):
+        xj, Pj, Qo = odometry(s1.x[j], s1.P[j], 100.0, 0.0, 0.0, IMM)
+        if j == 1:                                      # the stationary model: v = 0, its kick covariance
+            xj[2:] = 0.0
+            Pj[2:, :], Pj[:, 2:], Qo[2:, :], Qo[:, 2:] = 0.0, 0.0, 0.0, 0.0
+            Pj[2, 2] = Pj[3, 3] = IMM.imm_kick_sd_mm_s ** 2
+        np.testing.assert_allclose(s2.x[j], xj, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(s2.P[j], Pj + Qo, rtol=1e-12, atol=1e-9)
+
+
+def test_with_stopped_mm_s_0_not_even_a_ball_at_rest_has_rolled_out():
+    """docs/filters.md IMM item 1: the rolled-out stop rate applies once the rolled-out speed
+    (clamped at 0) is *under* stopped_mm_s. With stopped_mm_s = 0 nothing is under it, so a
+    still ball (rolled-out speed exactly 0) keeps imm_stop_rate_per_s; with the default 50
+    mm/s it takes imm_stopped_rate_per_s. Kills imm._transitions 5."""
+    for stopped, rate in ((0.0, IMM.imm_stop_rate_per_s), (50.0, IMM.imm_stopped_rate_per_s)):
+        cfg = dataclasses.replace(IMM, stopped_mm_s=stopped)
+        s = None
+        for i in range(20):
+            s, _ = ball_step(s, tick(i, 1500.0, 0.0), cfg)
+        assert s.seen_speed_mm_s < cfg.decel_mm_s2 * DT            # rolled out within a frame: speed 0
+        s1, e1 = ball_step(s, tick(20), cfg)
+        assert not e1.seen
+        want = np.array(s.mu) @ chain(DT, rate, IMM.imm_kick_rate_per_s)
+        assert s1.mu == pytest.approx(tuple(want), rel=1e-12)
+
+
+def test_a_probability_exactly_at_imm_moving_above_reports_stationary():
+    """docs/filters.md IMM item 5: "moving" when P(moving) is *above* imm_moving_above (0.5).
+    A tentative re-initialisation after a change of game state sets mu = (0.5, 0.5): a tie,
+    reported stationary with mode probability 0.5 (and no velocity). Kills imm.imm_step 397."""
+    s = _still(game="playing")
+    s, _ = ball_step(s, tick(20, game="ready"), IMM)
+    s2, e2 = ball_step(s, tick(21, 3000.0, -1.0, game="ready"), IMM)
+    assert e2.seen and s2.tentative and s2.mu == (0.5, 0.5)
+    assert s2.mode == "stationary" and e2.mode == "stationary" and e2.mode_probability == 0.5
+    assert (e2.vx_mm_s, e2.vy_mm_s) == (0.0, 0.0)
+
+
+def test_a_head_reading_glitch_that_overflows_one_models_noise_keeps_the_last_sound_state():
+    """A finite but absurd head pitch step (1.3e151 rad, not rejected: only non-finite readings
+    are) at dt = 0: its §3.2.4 noise, sd 0.5 |dpitch| d, overflows at the moving model (3 m
+    away) but not at the stationary one (1 m: (0.5 dpitch 1000)^2 = 4e307 mm^2). A prediction
+    with any non-finite model keeps the last sound state: both models and mu as they were,
+    one repair counted. Kills imm.imm_step 121."""
+    dpitch = 2.0 * math.sqrt(4e307) / 1000.0
+    x4m, x4s = np.array([3000.0, 0.0, 0.0, 0.0]), np.array([1000.0, 0.0, 0.0, 0.0])
+    Pm, Ps = np.diag([100.0, 100.0, 1e4, 1e4]), np.diag([100.0, 100.0, 1500.0 ** 2, 1500.0 ** 2])
+    sd_m, sd_s = 0.5 * dpitch * 3000.0, 0.5 * dpitch * 1000.0
+    assert math.isinf(sd_m * sd_m) and math.isfinite(2.0 * sd_s * sd_s)
+    s0 = _checkpoint((x4m, x4s), (Pm, Ps), repairs=3, head=r.HeadAngles(yaw_rad=0.0, pitch_rad=0.0))
+    with np.errstate(over="ignore", invalid="ignore"):
+        s1, e1 = ball_step(s0, tick(1, t_ns=0, head=(0.0, dpitch)), IMM)
+    assert s1.repairs == 4 and s1.mu == (0.5, 0.5)
+    for a, b in zip((*s1.x, *s1.P), (*s0.x, *s0.P)):
+        assert np.array_equal(a, b)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
+from decimal import Decimal
 
 import filterpy.kalman as fp_ukf  # a test dependency: its absence is a failure, not a skip
 import numpy as np
@@ -205,3 +207,111 @@ def test_property_P_symmetric_positive_definite(seq):
         assert np.array_equal(f.P, f.P.T)
         np.linalg.cholesky(f.P)
         assert np.isfinite(f.x).all()
+
+
+# ---------------------------------------------------------------- survivors of the run at fa56c97 (docs/testing.md)
+
+def hx_far_range(s, station=(3.0e3, -2.0e7)):
+    """The range from a station 20,000 km off (a satellite's pseudo-range, in metres): the
+    measurement is huge against its spread over the sigma points."""
+    return np.hypot(s[:, 0] - station[0], s[:, 2] - station[1])[:, None]
+
+
+def test_a_range_from_a_distant_station_keeps_filterpys_precision():
+    """P_xz = sum_k Wc_k (X_k - x)(Z_k - z_pred)^T: the deviations from the predicted
+    measurement, not the measurement itself (whose weighted sum of deviations X_k - x is 0
+    only up to rounding, which a 2e7 m range would multiply). Agreement with filterpy to
+    1e-11 (the arithmetic is the same: ~1e-15). Kills ukf.update 26."""
+    ours, theirs = _pair(hx_far_range, 1, np.array([[100.0]]), 1.0, 2.0, 0.0)
+    rng = np.random.default_rng(3)
+    truth = np.array([1000.0, 300.0, 400.0, -200.0])
+    for _ in range(30):
+        truth = fx_cv(truth[None, :], 1 / 30)[0]
+        z = hx_far_range(truth[None, :])[0] + rng.normal(0.0, 10.0, 1)
+        ours.predict(1 / 30)
+        theirs.predict(dt=1 / 30)
+        ours.update(z)
+        theirs.update(z)
+        assert _rel(ours.x, theirs.x) < 1e-11 and _rel(ours.P, theirs.P) < 1e-11 and _rel(ours.K, theirs.K) < 1e-11
+
+
+def test_the_non_finite_warning_names_the_line_that_called_update():
+    """warnings.warn(stacklevel=2): the NonFiniteMeasurement points at the caller's own line
+    (here, this test), not at filters/ukf.py nor further up. Kills UnscentedKalmanFilter.update 34."""
+    f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1], batched=True)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        line = sys._getframe().f_lineno + 1
+        f.update(np.array([np.nan]))
+    assert [(x.category, x.filename, x.lineno) for x in w] == [(NonFiniteMeasurement, __file__, line)]
+
+
+def test_the_filter_records_whether_its_models_are_batched():
+    f = UnscentedKalmanFilter(2, 1, lambda x, dt: x, lambda x: x[:1])
+    g = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1], batched=True)
+    assert f.batched is False and g.batched is True                # kills UnscentedKalmanFilter.__init__ 8, 9
+
+
+def _cv_point(x, dt):
+    return [x[0] + x[1] * dt, x[1]]
+
+
+def _x_point(x):
+    return [x[0]]
+
+
+def _kalman(x, P, z, R):
+    """The Kalman update of h(x) = x[0], written out: S = P00 + R, K = P[:, 0] / S."""
+    s = P[0, 0] + R
+    k = P[:, 0] / s
+    return x + k * (z - x[0]), P - np.outer(k, k) * s, k, s
+
+
+def test_numbers_given_as_decimals_are_used_as_float64():
+    """x, P, Q, R and z may be any real numbers numpy converts to float, here Decimals (as read
+    by json.loads(parse_float=Decimal)): the filter converts them and computes in float64, as
+    the closed-form Kalman filter of a linear model (its unscented transform is exact).
+    Kills UnscentedKalmanFilter.update 7, 9, 18, 20, 55, 57 and .predict 20, 22, 28, 30."""
+    D = Decimal
+    f = UnscentedKalmanFilter(2, 1, _cv_point, _x_point)
+    f.x, f.P, f.R = [D("1"), D("-2")], [[D("4"), D("1")], [D("1"), D("3")]], [[D("2")]]
+    assert f.update([D("3")]) is True                             # update before any predict: x is Decimals
+    x, P, k, s = _kalman(np.array([1.0, -2.0]), np.array([[4.0, 1.0], [1.0, 3.0]]), 3.0, 2.0)
+    np.testing.assert_allclose(f.x, x, rtol=1e-12)
+    np.testing.assert_allclose(f.P, P, rtol=1e-12)
+    np.testing.assert_allclose(f.K[:, 0], k, rtol=1e-12)
+    assert f.S[0, 0] == pytest.approx(s, rel=1e-12) and f.y[0] == pytest.approx(2.0, rel=1e-12)
+    f.x, f.Q = [D("1"), D("2")], [[D("0.5"), D("0")], [D("0"), D("0.25")]]
+    f.predict(0.5)
+    F = np.array([[1.0, 0.5], [0.0, 1.0]])
+    np.testing.assert_allclose(f.x, [2.0, 2.0], rtol=1e-12)
+    np.testing.assert_allclose(f.P, F @ P @ F.T + np.diag([0.5, 0.25]), rtol=1e-12)
+    for name in ("x", "P", "x_prior", "P_prior", "x_post", "P_post", "K", "y", "S", "z"):
+        assert getattr(f, name).dtype == np.float64, name
+
+
+def test_models_computing_in_extended_precision_are_read_as_float64():
+    """fx and hx (filterpy's per-point form) may return another float type, here numpy's
+    longdouble: their values are taken as float64 (filterpy stores them in float64 arrays
+    too), so x and P stay float64 and the update's linear algebra (which has no longdouble)
+    works; the result is the closed-form Kalman filter. (Where longdouble is float64, as on
+    some platforms, the test still holds.) Kills ukf._per_point 6, 8, 18, 20."""
+    def fx(x, dt):
+        return np.array(_cv_point(x, dt), dtype=np.longdouble)
+
+    def hx(x):
+        return np.array(_x_point(x), dtype=np.longdouble)
+
+    f = UnscentedKalmanFilter(2, 1, fx, hx)
+    f.x, f.P, f.Q, f.R = np.array([1.0, 2.0]), np.array([[4.0, 1.0], [1.0, 3.0]]), np.diag([0.5, 0.25]), np.eye(1) * 2.0
+    f.predict(0.5)
+    F = np.array([[1.0, 0.5], [0.0, 1.0]])
+    P1 = F @ np.array([[4.0, 1.0], [1.0, 3.0]]) @ F.T + np.diag([0.5, 0.25])
+    assert f.x.dtype == np.float64 and f.P.dtype == np.float64 and f.x_prior.dtype == np.float64
+    np.testing.assert_allclose(f.x, [2.0, 2.0], rtol=1e-12)
+    np.testing.assert_allclose(f.P, P1, rtol=1e-12)
+    assert f.update([3.0]) is True
+    x, P, _, _ = _kalman(np.array([2.0, 2.0]), P1, 3.0, 2.0)
+    np.testing.assert_allclose(f.x, x, rtol=1e-12)
+    np.testing.assert_allclose(f.P, P, rtol=1e-12)
+    assert f.x.dtype == np.float64 and f.P.dtype == np.float64
