@@ -272,7 +272,14 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             if _inside(fits, mu, cfg):
                 post_x, post_P = [], []
                 for j in range(2):
-                    xn, Pn = linear_update(x[j], P[j], z, P[j][:2, :2] + R)
+                    S = P[j][:2, :2] + R
+                    if not float(S[0, 0]) * float(S[1, 1]) - float(S[0, 1]) ** 2 > 0.0:
+                        # S singular to working precision (a tiny r_floor_mm2): this model has no
+                        # likelihood, and a Kalman update through S would divide by 0
+                        post_x.append(x[j])
+                        post_P.append(P[j])
+                        continue
+                    xn, Pn = linear_update(x[j], P[j], z, S)
                     if not ukf.is_pd(Pn):
                         Pn, repairs = ukf.repair_psd(Pn), repairs + 1
                     post_x.append(xn)

@@ -699,3 +699,19 @@ def test_a_head_reading_glitch_that_overflows_one_models_noise_keeps_the_last_so
     assert s1.repairs == 4 and s1.mu == (0.5, 0.5)
     for a, b in zip((*s1.x, *s1.P), (*s0.x, *s0.P)):
         assert np.array_equal(a, b)
+
+
+def test_a_detection_whose_innovation_covariance_is_singular_updates_no_model_with_it():
+    """r_floor_mm2 at 1e-13 (in its range), no heading noise, no random walk: R is rank one to
+    working precision at 4 m (distance variance ~4.4e4 mm^2 against a 1e-13 floor), and with
+    the stationary model's P shrunk by earlier detections its S = P + R is singular too. A
+    singular S gives that model no likelihood (it cannot be the ball's), and a Kalman update
+    through it would divide by a zero determinant: the model keeps its prediction, and the
+    state stays finite (it was NaN: found by mutmut, filters.imm._likelihood 35)."""
+    cfg = dataclasses.replace(IMM, sigma_h_rad=0.0, r_floor_mm2=1e-13, q_stat_mm2_s=0.0, head_compensation=False)
+    st = None
+    for i in range(60):
+        st, est = ball_step(st, tick(i, 4000.0, 0.3), cfg)
+        assert all(np.isfinite(a).all() for a in (*st.x, *st.P)), i
+        assert math.isfinite(est.x_mm) and math.isfinite(est.y_mm) and 0.0 <= est.mode_probability <= 1.0
+    assert est.seen and abs(math.hypot(est.x_mm, est.y_mm) - 4000.0) < 1.0
