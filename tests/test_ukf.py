@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from decimal import Decimal
@@ -237,7 +238,11 @@ def test_a_range_from_a_distant_station_keeps_filterpys_precision():
 
 def test_the_non_finite_warning_names_the_line_that_called_update():
     """warnings.warn(stacklevel=2): the NonFiniteMeasurement points at the caller's own line
-    (here, this test), not at filters/ukf.py nor further up. Kills UnscentedKalmanFilter.update 34."""
+    (here, this test), not at filters/ukf.py nor further up. Kills UnscentedKalmanFilter.update 34
+    in a plain run; under `make mutate` the caller of every mutated method is mutmut's
+    trampoline, so the line cannot be checked there (docs/testing.md)."""
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        pytest.skip("under mutmut the warning's calling frame is mutmut's trampoline")
     f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1], batched=True)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
