@@ -715,3 +715,17 @@ def test_a_detection_whose_innovation_covariance_is_singular_updates_no_model_wi
         assert all(np.isfinite(a).all() for a in (*st.x, *st.P)), i
         assert math.isfinite(est.x_mm) and math.isfinite(est.y_mm) and 0.0 <= est.mode_probability <= 1.0
     assert est.seen and abs(math.hypot(est.x_mm, est.y_mm) - 4000.0) < 1.0
+
+
+def test_a_detection_updates_a_model_whose_innovation_covariance_is_small_but_regular():
+    """The singular-S guard is det(S) > 0, not a threshold: with r_floor_mm2 = 1e-3 and no
+    heading noise, det(S) of a ball 100 mm away is ~0.45 mm^4 (225 mm^2 along the distance,
+    ~2e-3 mm^2 across it), and every detection must still update both models. 30 detections
+    of variance 225 mm^2 along x average to about 225 / 30 in the stationary model (it has
+    no random walk here); skipping the updates would leave it at 225 (kills imm_step 214)."""
+    cfg = dataclasses.replace(IMM, sigma_h_rad=0.0, r_floor_mm2=1e-3, q_stat_mm2_s=0.0, head_compensation=False)
+    st = None
+    for i in range(30):
+        st, _ = ball_step(st, tick(i, 100.0, 0.0), cfg)
+    sd = cfg.sigma_d_frac * 100.0 + cfg.sigma_d_mm
+    assert st.P[1][0, 0] == pytest.approx(sd * sd / 30, rel=0.05)
