@@ -729,3 +729,16 @@ def test_a_detection_updates_a_model_whose_innovation_covariance_is_small_but_re
         st, _ = ball_step(st, tick(i, 100.0, 0.0), cfg)
     sd = cfg.sigma_d_frac * 100.0 + cfg.sigma_d_mm
     assert st.P[1][0, 0] == pytest.approx(sd * sd / 30, rel=0.05)
+
+
+def test_a_model_with_a_singular_innovation_covariance_has_no_say_in_the_gate():
+    """Same singular configuration, detections jittering by 20 mm: the singular model's
+    log-likelihood is -inf (probability 0), so the regular model alone decides the gate and
+    every detection is used (kills _likelihood 35: a +inf log-likelihood made the mixture
+    density non-finite, and 5 of these 60 detections were gated as outliers)."""
+    cfg = dataclasses.replace(IMM, sigma_h_rad=0.0, r_floor_mm2=1e-13, q_stat_mm2_s=0.0, head_compensation=False)
+    st = None
+    for i in range(60):
+        st, est = ball_step(st, tick(i, 4000.0 + (i % 3) * 20.0, 0.3), cfg)
+        assert est.seen, i
+    assert st.gated == 0 and st.outliers == 0
