@@ -1095,12 +1095,7 @@ def test_two_agreeing_outliers_at_the_same_instant_reinitialise_at_the_second_wi
     d2, h2 = math.hypot(1500.0, 420.0), math.atan2(420.0, 1500.0)       # 70 mm on: agrees (within gate_chi2)
     st, e = ball_step(st, btick(31, d2, h2, t_ns=t), PHYS)
     z2, R2 = ref_obs(d2, h2, 0.0, PHYS)
-    assert e.seen and e.mode == "stationary"
-    np.testing.assert_allclose(st.moving.x, [z2[0], z2[1], 0.0, 0.0], rtol=1e-12, atol=1e-9)
-    P = np.zeros((4, 4))
-    P[:2, :2] = R2
-    P[2, 2] = P[3, 3] = PHYS.init_vel_var_mm2_s2
-    np.testing.assert_allclose(st.moving.P, P, rtol=1e-9, atol=1e-9)
+    _reinitialised_at_rest(st, e, z2, R2, PHYS, 1e-9)
 
 
 def test_a_two_point_reinitialisation_that_is_not_positive_definite_falls_back_to_the_detection():
@@ -1122,9 +1117,15 @@ def test_a_two_point_reinitialisation_that_is_not_positive_definite_falls_back_t
     d2, h2 = math.hypot(1500.0, 550.0), math.atan2(550.0, 1500.0)        # 200 mm on in two frames
     z2, R2 = ref_obs(d2, h2, 0.0, cfg)
     st, e = ball_step(st, btick(32, d2, h2), cfg)
+    _reinitialised_at_rest(st, e, z2, R2, cfg, 1e-15)
+
+
+def _reinitialised_at_rest(st, e, z, R, cfg, atol_P):
+    """The moving mode re-initialised at the detection (z, R) with v = 0 and the prior
+    velocity variance, and the estimate stationary."""
     assert e.seen and e.mode == "stationary"
-    np.testing.assert_allclose(st.moving.x, [z2[0], z2[1], 0.0, 0.0], rtol=1e-12, atol=1e-9)
-    Pm = np.zeros((4, 4))
-    Pm[:2, :2] = R2
-    Pm[2, 2] = Pm[3, 3] = cfg.init_vel_var_mm2_s2
-    np.testing.assert_allclose(st.moving.P, Pm, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(st.moving.x, [z[0], z[1], 0.0, 0.0], rtol=1e-12, atol=1e-9)
+    P = np.zeros((4, 4))
+    P[:2, :2] = R
+    P[2, 2] = P[3, 3] = cfg.init_vel_var_mm2_s2
+    np.testing.assert_allclose(st.moving.P, P, rtol=1e-9, atol=atol_P)
