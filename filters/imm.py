@@ -268,18 +268,19 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             replaced = False                                             # and placed: nothing to find
         if obs is not None:
             z, R = obs
-            fits = [_likelihood(z - x[j][:2], P[j][:2, :2] + R) for j in range(2)]
+            S = [P[j][:2, :2] + R for j in range(2)]          # each model's innovation covariance
+            fits = [_likelihood(z - x[j][:2], S[j]) for j in range(2)]
             if _inside(fits, mu, cfg):
                 post_x, post_P = [], []
                 for j in range(2):
-                    S = P[j][:2, :2] + R
-                    if not float(S[0, 0]) * float(S[1, 1]) - float(S[0, 1]) ** 2 > 0.0:
+                    Sj = S[j]
+                    if not float(Sj[0, 0]) * float(Sj[1, 1]) - float(Sj[0, 1]) ** 2 > 0.0:
                         # S singular to working precision (a tiny r_floor_mm2): this model has no
                         # likelihood, and a Kalman update through S would divide by 0
                         post_x.append(x[j])
                         post_P.append(P[j])
                         continue
-                    xn, Pn = linear_update(x[j], P[j], z, S)
+                    xn, Pn = linear_update(x[j], P[j], z, Sj)
                     if not ukf.is_pd(Pn):
                         Pn, repairs = ukf.repair_psd(Pn), repairs + 1
                     post_x.append(xn)

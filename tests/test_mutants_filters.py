@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
+from ball_kit import est, no_ball_yet
 
 from filters import ukf
 from filters.config import SEED_FRICTION_PER_S, FilterConfig, filter_preset
@@ -202,12 +203,6 @@ def test_stances_unstable_is_the_comma_separated_set():
 CFG = filter_preset("physical")
 
 
-def est(fx, fy, var=100.0, x=1000.0, y=0.0, valid=True, seen=True):
-    cov = [[var, 0.0], [0.0, var]]
-    m = r.ModeEstimate(x=[x, y, 0.0, 0.0], cov=[[var, 0, 0, 0], [0, var, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
-    return r.BallEstimate(frame=0, mode="stationary", weight=0.0, x_mm=x, y_mm=y, vx_mm_s=0.0, vy_mm_s=0.0,
-                          cov=cov, moving=m, stationary=r.ModeEstimate(x=[x, y], cov=cov), seen=seen,
-                          frames_since_seen=0 if seen else 30, field_x_mm=fx, field_y_mm=fy, valid=valid)
 
 
 def tk(t_ns=10 * S, rx=(), p=None, robot=1, frame=7):
@@ -603,11 +598,7 @@ def test_detection_distance_range(d, ok):
 def test_output_before_the_first_detection_is_an_all_zero_invalid_estimate():
     pose = r.RobotPose(x_mm=-1000.0, y_mm=250.0, theta_rad=0.4, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
     st, e = ball_step(None, btick(4, pose=pose), PHYS)
-    z4, z2 = [[0.0] * 4 for _ in range(4)], [[0.0] * 2 for _ in range(2)]
-    assert e == r.BallEstimate(frame=4, mode="stationary", weight=0.0, x_mm=0.0, y_mm=0.0, vx_mm_s=0.0, vy_mm_s=0.0,
-                               cov=z2, moving=r.ModeEstimate(x=[0.0] * 4, cov=z4),
-                               stationary=r.ModeEstimate(x=[0.0, 0.0], cov=z2), seen=False, frames_since_seen=1,
-                               field_x_mm=-1000.0, field_y_mm=250.0, valid=False)
+    assert e == no_ball_yet(4, -1000.0, 250.0)
 
 
 def test_moving_output_is_the_moving_mode_and_stationary_output_has_no_velocity():

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from ball_kit import no_ball_yet
 from filterpy.kalman import MerweScaledSigmaPoints
 from filterpy.kalman import UnscentedKalmanFilter as FilterpyUKF
 
@@ -446,11 +447,7 @@ def test_a_changed_game_state_relocates_at_once_tentatively():
 def test_before_the_first_detection_the_estimate_is_invalid_and_zero():
     pose = r.RobotPose(x_mm=-1000.0, y_mm=250.0, theta_rad=0.4, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
     s, e = ball_step(None, tick(4, pose=pose), IMM)
-    z4, z2 = [[0.0] * 4 for _ in range(4)], [[0.0] * 2 for _ in range(2)]
-    assert e == r.BallEstimate(frame=4, mode="stationary", weight=0.0, x_mm=0.0, y_mm=0.0, vx_mm_s=0.0, vy_mm_s=0.0,
-                               cov=z2, moving=r.ModeEstimate(x=[0.0] * 4, cov=z4),
-                               stationary=r.ModeEstimate(x=[0.0, 0.0], cov=z2), seen=False, frames_since_seen=1,
-                               field_x_mm=-1000.0, field_y_mm=250.0, valid=False, mode_probability=0.0)
+    assert e == no_ball_yet(4, -1000.0, 250.0, mode_probability=0.0)
     assert s.x is None and s.mu == (0.0, 1.0) and s.mode == "stationary"
     s, e = ball_step(s, tick(5, pose=pose), IMM)
     assert e.frames_since_seen == 2 and not e.valid

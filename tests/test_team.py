@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from ball_kit import est
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,12 +18,6 @@ CFG = filter_preset("physical")
 S = 1_000_000_000
 
 
-def est(fx, fy, var=100.0, x=1000.0, y=0.0, valid=True, seen=True):
-    cov = [[var, 0.0], [0.0, var]]
-    m = r.ModeEstimate(x=[x, y, 0.0, 0.0], cov=[[var, 0, 0, 0], [0, var, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
-    return r.BallEstimate(frame=0, mode="stationary", weight=0.0, x_mm=x, y_mm=y, vx_mm_s=0.0, vy_mm_s=0.0,
-                          cov=cov, moving=m, stationary=r.ModeEstimate(x=[x, y], cov=cov), seen=seen,
-                          frames_since_seen=0 if seen else 30, field_x_mm=fx, field_y_mm=fy, valid=valid)
 
 
 def pose(var_xy=0.0, var_th=0.0):

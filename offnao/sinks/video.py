@@ -193,11 +193,10 @@ def draw_truth(img: np.ndarray, cv: FieldCanvas, res: Any) -> None:
         cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), (0, 0, 0), 1, aa)
 
 
-def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int = -1,
-            role: Optional[str] = None) -> None:
+def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int, role: Optional[str]) -> None:
+    """The time, robot, role (as at this tick), ball mode and decision of row i of `a`."""
     y0 = cv.height - CAPTION_PX
     t = res.time_ns / 1e9
-    role = a.role if role is None else role
     line1 = f"t {t:9.3f} s  frame {res.frame}  robot {a.robot}"
     if role:
         line1 += f" ({role})"
@@ -216,7 +215,7 @@ def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int =
 
 
 def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, tuple[RobotArrays, int]], res: Any,
-                 role: Optional[str] = None) -> np.ndarray:
+                 role: Optional[str]) -> np.ndarray:
     """One BGR frame: the field, truth, every robot as last seen (its arrays and the row of
     its latest tick), the caption."""
     img = cv.background.copy()
@@ -252,9 +251,6 @@ def write_mp4(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011, r
 
 def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, crf: int,
             preset: str) -> VideoSummary:
-    cols: dict[int, RobotColumns] = {}
-    latest: dict[int, tuple[RobotArrays, int]] = {}
-    frames = 0
     # Drawing (here) and encoding (a worker thread; PyAV's encode runs without the GIL)
     # overlap; the bounded queue keeps memory flat.
     q: queue.Queue = queue.Queue(maxsize=8)
@@ -285,26 +281,26 @@ def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, 
 
         worker = threading.Thread(target=encoder, name="offnao-x264", daemon=True)
         worker.start()
+        drawer = _Drawer(cv, follow, q, errors)
         try:
-            role: Optional[str] = None
-            chunk: list = []
+            batch: list = []
             for res in it:
-                chunk.append(res)
-                if len(chunk) >= BATCH:
-                    frames, role = _frames(chunk, follow, role, cols, latest, cv, q, frames, errors)
-                    chunk = []
                 if errors:
                     break
-            if chunk and not errors:
-                frames, role = _frames(chunk, follow, role, cols, latest, cv, q, frames, errors)
+                batch.append(res)
+                if len(batch) >= BATCH:
+                    drawer.draw(batch)
+                    batch = []
+            if batch and not errors:
+                drawer.draw(batch)
         finally:
             q.put(None)
             worker.join()
         if errors:
             raise errors[0]
-    if frames == 0:
+    if drawer.frames == 0:
         raise NothingToDraw(f"no ticks of robot {follow} to draw" if follow is not None else "no ticks to draw")
-    return VideoSummary(frames, cv.width, cv.height, str(path), follow)
+    return VideoSummary(drawer.frames, cv.width, cv.height, str(path), follow)
 
 
 # results turned into columns at a time: one RobotColumns.arrays() call per robot per batch
@@ -312,35 +308,40 @@ def _encode(it, path: Path, follow: Optional[int], cv: "FieldCanvas", fps: int, 
 BATCH = 512
 
 
-def _frames(chunk: list, follow: Optional[int], role: Optional[str], cols: dict[int, RobotColumns],
-            latest: dict[int, tuple[RobotArrays, int]], cv: FieldCanvas, q: queue.Queue, frames: int,
-            errors: list) -> tuple[int, Optional[str]]:
-    """Draw the followed robot's ticks of one batch of results, each with every robot as last
-    seen, and queue them for the encoder. Returns the frame count and the followed robot's role."""
-    by_robot: dict[int, list] = {}
-    for res in chunk:
-        by_robot.setdefault(res.robot, []).append(res)
-    arrays: dict[int, RobotArrays] = {}
-    for rid, rs in by_robot.items():
-        col = cols.get(rid)
-        if col is None:
-            col = cols[rid] = RobotColumns(rid)
-        col.clear()                                   # keeps the role and when it last saw the ball
-        for res in rs:
-            col.add(res)
-        arrays[rid] = col.arrays()
-    row = dict.fromkeys(by_robot, -1)
-    for res in chunk:
-        rid = res.robot
-        row[rid] += 1
-        latest[rid] = (arrays[rid], row[rid])
-        if rid != follow:
-            continue
-        if res.tick.info is not None:
-            role = res.tick.info.role
-        if errors:
-            break
-        img = render_frame(cv, follow, latest, res, role or "")
-        q.put((frames, cv2.cvtColor(img, cv2.COLOR_BGR2YUV_I420)))
-        frames += 1
-    return frames, role
+class _Drawer:
+    """Draws the followed robot's ticks, each with every robot as last seen, onto the queue."""
+
+    def __init__(self, cv: FieldCanvas, follow: Optional[int], q: queue.Queue, errors: list) -> None:
+        self.cv, self.follow, self.q, self.errors = cv, follow, q, errors     # errors: the encoder's
+        self.cols: dict[int, RobotColumns] = {}
+        self.latest: dict[int, tuple[RobotArrays, int]] = {}    # each robot's arrays and the row of its last tick
+        self.role: Optional[str] = None                         # the followed robot's, as at its last tick
+        self.frames = 0
+
+    def draw(self, batch: list) -> None:
+        by_robot: dict[int, list] = {}
+        for res in batch:
+            by_robot.setdefault(res.robot, []).append(res)
+        arrays: dict[int, RobotArrays] = {}
+        for rid, rs in by_robot.items():
+            col = self.cols.get(rid)
+            if col is None:
+                col = self.cols[rid] = RobotColumns(rid)
+            col.clear()                                   # keeps the role and when it last saw the ball
+            for res in rs:
+                col.add(res)
+            arrays[rid] = col.arrays()
+        row = dict.fromkeys(by_robot, -1)
+        for res in batch:
+            rid = res.robot
+            row[rid] += 1
+            self.latest[rid] = (arrays[rid], row[rid])
+            if rid != self.follow:
+                continue
+            if self.errors:                               # the encoder failed: stop drawing
+                return
+            if res.tick.info is not None:
+                self.role = res.tick.info.role
+            img = render_frame(self.cv, rid, self.latest, res, self.role)
+            self.q.put((self.frames, cv2.cvtColor(img, cv2.COLOR_BGR2YUV_I420)))
+            self.frames += 1

@@ -404,20 +404,25 @@ class LogReader:
         if batch:
             yield batch
 
+    def _channel(self, topic: str) -> tuple[Optional[tp.TopicInfo], Optional[int], bool]:
+        """A channel's topic info, robot, and whether the ``topics``, ``robots`` and ``select``
+        filters keep its messages; the topic is recorded in ``topics_seen``."""
+        self.topics_seen.add(topic)
+        info = tp.parse(topic)
+        robot = info.robot if info else None
+        kept = not ((self.topics is not None and topic not in self.topics)
+                    or (self.robots is not None and robot is not None and robot not in self.robots)
+                    or (self.select is not None and not self.select(topic)))
+        return info, robot, kept
+
     def _plan(self, ch: Channel) -> tuple:
         """What ``_typed`` does with every message of a channel, decided once: (kind, topic,
         robot, schema name, then the decoder, or the problem, or the schema's data, encoding
         and the channel's message encoding)."""
         schema = self._schemas.get(ch.schema_id)
         topic = ch.topic
-        self.topics_seen.add(topic)
-        info = tp.parse(topic)
-        robot = info.robot if info else None
-        if self.topics is not None and topic not in self.topics:
-            return (_SKIP, topic, robot, "", None, "", "")
-        if self.robots is not None and robot is not None and robot not in self.robots:
-            return (_SKIP, topic, robot, "", None, "", "")
-        if self.select is not None and not self.select(topic):
+        info, robot, kept = self._channel(topic)
+        if not kept:
             return (_SKIP, topic, robot, "", None, "", "")
         name = schema.name if schema else ""
         rtype = r.BY_SCHEMA_NAME.get(name)
@@ -603,14 +608,8 @@ class LogReader:
 
     def _typed(self, schema: Schema | None, ch: Channel, msg: Message) -> Optional[LogMessage]:
         topic = ch.topic
-        self.topics_seen.add(topic)
-        info = tp.parse(topic)
-        robot = info.robot if info else None
-        if self.topics is not None and topic not in self.topics:
-            return None
-        if self.robots is not None and robot is not None and robot not in self.robots:
-            return None
-        if self.select is not None and not self.select(topic):
+        info, robot, kept = self._channel(topic)
+        if not kept:
             return None
         if self.end_ns is not None and msg.log_time >= self.end_ns:
             return None
