@@ -35,22 +35,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Optional
 
 import numpy as np
 
-from filters import ukf
+from filters import kernels, ukf
 from filters.config import FilterConfig
 from filters.models import (
-    add_head_noise,
     chosen,
-    fx_moving,
-    linear_update,
     mahalanobis2,
     mode_weight,
     odometry_transform,
     placed_ball,
-    process_noise,
     tick_inputs,
 )
 from replay.core import records as r
@@ -58,7 +55,6 @@ from replay.core.geometry import to_field
 from replay.core.tick import Tick
 
 MOVING, STATIONARY = 0, 1
-_LOG_2PI = math.log(2.0 * math.pi)
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -71,8 +67,8 @@ class ImmState:
     time_ns: int
     odometry: Optional[r.Odometry] = None
     head: Optional[r.HeadAngles] = None
-    x: Optional[tuple[np.ndarray, np.ndarray]] = None     # (moving, stationary), 4-vectors; None until a detection
-    P: Optional[tuple[np.ndarray, np.ndarray]] = None     # 4x4 each
+    x: Optional[np.ndarray] = None                        # (model, 4): moving, stationary; None until a detection
+    P: Optional[np.ndarray] = None                        # (model, 4, 4)
     mu: tuple[float, float] = (0.0, 1.0)                  # P(moving), P(stationary)
     mode: str = "stationary"
     frames_since_seen: int = 0
@@ -119,88 +115,64 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     return np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]])
 
 
+@lru_cache(maxsize=32)
+def _packed(q_acc, q_stat, odo_trans, odo_turn, head_pitch, head_yaw, friction, decel, kick_sd, alpha, beta,
+            kappa) -> np.ndarray:
+    wm, wc, c = ukf.merwe_weights(4, alpha, beta, kappa)
+    prm = np.concatenate(([q_acc, q_stat, odo_trans, odo_turn, head_pitch, head_yaw, friction, decel, kick_sd ** 2,
+                           c], wm, wc))
+    assert prm.shape == (kernels.N_PRM,)
+    return _ro(prm)
+
+
+def packed(cfg: FilterConfig) -> np.ndarray:
+    """The configuration as ``filters.kernels`` reads it (``prm``)."""
+    return _packed(cfg.q_acc_mm2_s3, cfg.q_stat_mm2_s, cfg.odo_trans_frac, cfg.odo_turn_frac, cfg.head_pitch_gain,
+                   cfg.head_yaw_gain, cfg.friction_per_s, cfg.decel_mm_s2, cfg.imm_kick_sd_mm_s, cfg.ukf_alpha,
+                   cfg.ukf_beta, cfg.ukf_kappa)
+
+
 def _init(z: np.ndarray, R: np.ndarray, cfg: FilterConfig, v: Optional[np.ndarray] = None,
-          Pv: Optional[np.ndarray] = None) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """Both models at a detection: the moving one with velocity ``v`` (default 0, prior
-    variance), the stationary one at rest with its kick covariance."""
-    k2 = cfg.imm_kick_sd_mm_s ** 2
-    xm = np.array([z[0], z[1], 0.0, 0.0]) if v is None else np.array([z[0], z[1], v[0], v[1]])
-    Pm = np.zeros((4, 4))
-    Pm[:2, :2] = R
+          Pv: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Both models at a detection, as X (model, 4) and P (model, 4, 4): the moving one with
+    velocity ``v`` (default 0, prior variance), the stationary one at rest with its kick
+    covariance."""
+    X = np.zeros((2, 4))
+    X[:, :2] = z
+    if v is not None:
+        X[MOVING, 2:] = v
+    P = np.zeros((2, 4, 4))
+    P[:, :2, :2] = R
     if Pv is None:
-        Pm[2, 2] = Pm[3, 3] = cfg.init_vel_var_mm2_s2
+        P[MOVING, 2, 2] = P[MOVING, 3, 3] = cfg.init_vel_var_mm2_s2
     else:
-        Pm[2:, 2:] = Pv
-    xs = np.array([z[0], z[1], 0.0, 0.0])
-    Ps = np.zeros((4, 4))
-    Ps[:2, :2] = R
-    Ps[2, 2] = Ps[3, 3] = k2
-    return (xm, xs), (Pm, Ps)
+        P[MOVING, 2:, 2:] = Pv
+    P[STATIONARY, 2, 2] = P[STATIONARY, 3, 3] = cfg.imm_kick_sd_mm_s ** 2
+    return X, P
 
 
-def _mix(x, P, mu, Pi) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-    """The mixed starting point of each model, and the predicted probabilities c.
-
-    Both models at once: W[i, j] = Pi_ij mu_i / c_j (the identity column where c_j = 0),
-    m_j = sum_i W_ij x_i, P0_j = sum_i W_ij (P_i + (x_i - m_j)(x_i - m_j)^T)."""
-    mu = np.asarray(mu)
-    c = Pi.T @ mu                                        # c_j = sum_i Pi_ij mu_i
-    if c[0] > 0.0 and c[1] > 0.0:
-        W = Pi * mu[:, None] / c
-    else:
-        W = Pi * mu[:, None]
-        for j in range(2):
-            if c[j] > 0.0:
-                W[:, j] /= c[j]
-            else:
-                W[:, j] = (1.0, 0.0) if j == 0 else (0.0, 1.0)
-    X, Ps = np.stack(x), np.stack(P)                     # (i, 4), (i, 4, 4)
-    M = W.T @ X                                          # (j, 4)
-    D = X[None, :, :] - M[:, None, :]                    # (j, i, 4)
-    WT = W.T
-    S = (WT @ Ps.reshape(2, 16)).reshape(2, 4, 4) + (D.transpose(0, 2, 1) * WT[:, None, :]) @ D
-    S = 0.5 * (S + S.transpose(0, 2, 1))
-    return [M[0], M[1]], [S[0], S[1]], c
+_NONE2 = _ro(np.zeros(2))
+_NONE3 = _ro(np.zeros(3))
 
 
-def _predict(x0, P0, inp, cfg: FilterConfig) -> tuple[list[np.ndarray], list[np.ndarray], int]:
-    dt = inp.dt
-    extra = cfg.unstable_var_mm2_s * dt if inp.unstable else 0.0
-    xs, Ps, repairs = [], [], 0
-    for j in range(2):
-        x, P = x0[j], P0[j]
-        Q = process_noise(4, dt, cfg, extra) if j == MOVING else np.zeros((4, 4))
-        if j == STATIONARY:
-            q = cfg.q_stat_mm2_s * dt + extra
-            Q[0, 0] = Q[1, 1] = q
-        if inp.dodo is not None:
-            x, P, Qo = odometry_transform(x, P, *inp.dodo, cfg)
-            Q = Q + Qo
-        add_head_noise(Q, float(x[0]), float(x[1]), inp.dhead, cfg)
-        if j == MOVING:
-            wm, wc, c = ukf.merwe_weights(4, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
-            x, P, rep = ukf.predict(x, P, Q, fx_moving, dt, wm, wc, c, friction_per_s=cfg.friction_per_s,
-                                    decel_mm_s2=cfg.decel_mm_s2)
-            repairs += rep
-        else:                                            # position holds, velocity 0, its kick covariance kept
-            k2 = cfg.imm_kick_sd_mm_s ** 2
-            Pn = np.zeros((4, 4))
-            Pn[:2, :2] = P[:2, :2] + Q[:2, :2]
-            Pn[2, 2] = Pn[3, 3] = k2
-            x, P = np.array([x[0], x[1], 0.0, 0.0]), Pn
-        xs.append(x)
-        Ps.append(P)
-    return xs, Ps, repairs
+def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp, cfg: FilterConfig):
+    """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
+    Returns (X, P, c, repairs), c the predicted mode probabilities."""
+    extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
+    odo = _NONE3 if inp.dodo is None else np.array(inp.dodo, dtype=float)
+    dhead = _NONE2 if inp.dhead is None else np.array(inp.dhead, dtype=float)
+    Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
+    repairs = kernels.imm_predict(X, P, np.array(mu, dtype=float), Pi, inp.dt, extra, odo, dhead, packed(cfg), Xn, Pn, c)
+    return Xn, Pn, c, repairs
 
 
-def _likelihood(y: np.ndarray, S: np.ndarray) -> tuple[float, float]:
-    """(squared Mahalanobis distance, log N(y; 0, S)) for a 2-D innovation."""
-    a, b, d = float(S[0, 0]), float(S[0, 1]), float(S[1, 1])
-    m2 = mahalanobis2(float(y[0]), float(y[1]), a, b, d)
-    det = a * d - b * b
-    if not (det > 0.0 and math.isfinite(m2)):
-        return math.inf, -math.inf
-    return m2, -0.5 * (m2 + math.log(det)) - _LOG_2PI
+def update(X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
+    """Both models' fits to a detection and their updates (``kernels.imm_update``): returns
+    (X, P, [(m2, loglik) per model], repairs)."""
+    Xn, Pn, fit = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(4)
+    repairs = kernels.imm_update(X, P, z, R, Xn, Pn, fit)
+    m2_0, m2_1, ll_0, ll_1 = fit.tolist()
+    return Xn, Pn, [(m2_0, ll_0), (m2_1, ll_1)], repairs
 
 
 def _inside(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> bool:
@@ -235,6 +207,8 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     rejected = prev.rejected + (1 if inp.rejected else 0)
     repairs, gated = prev.repairs, prev.gated
     x, P, mu = prev.x, prev.P, prev.mu
+    if x is not None and not isinstance(x, np.ndarray):      # a state built by hand, one array per model
+        x, P = np.array(x, dtype=float), np.array(P, dtype=float)
     cand, cand_P, cand_dt, outliers = prev.cand, prev.cand_P, prev.cand_dt + inp.dt, prev.outliers
     used, tentative = False, prev.tentative
     game = tick.game.state if tick.game is not None else prev.game
@@ -251,11 +225,10 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            x0, P0, c = _mix(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick))
-            xp, Pp, rep = _predict(x0, P0, inp, cfg)
+            xp, Pp, c, rep = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick), inp, cfg)
             repairs += rep
-            if math.isfinite(float(xp[0].sum()) + float(xp[1].sum()) + float(Pp[0].sum()) + float(Pp[1].sum())):
-                x, P, mu = tuple(xp), tuple(Pp), (float(c[0]), float(c[1]))
+            if math.isfinite(float(xp.sum()) + float(Pp.sum())):
+                x, P, mu = xp, Pp, (float(c[0]), float(c[1]))
             else:
                 repairs += 1                              # keep the last sound state
             if cand is not None:
@@ -268,29 +241,14 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             replaced = False                                             # and placed: nothing to find
         if obs is not None:
             z, R = obs
-            S = [P[j][:2, :2] + R for j in range(2)]          # each model's innovation covariance
-            fits = [_likelihood(z - x[j][:2], S[j]) for j in range(2)]
+            post_x, post_P, fits, rep = update(x, P, z, R)
             if _inside(fits, mu, cfg):
-                post_x, post_P = [], []
-                for j in range(2):
-                    Sj = S[j]
-                    if not float(Sj[0, 0]) * float(Sj[1, 1]) - float(Sj[0, 1]) ** 2 > 0.0:
-                        # S singular to working precision (a tiny r_floor_mm2): this model has no
-                        # likelihood, and a Kalman update through S would divide by 0
-                        post_x.append(x[j])
-                        post_P.append(P[j])
-                        continue
-                    xn, Pn = linear_update(x[j], P[j], z, Sj)
-                    if not ukf.is_pd(Pn):
-                        Pn, repairs = ukf.repair_psd(Pn), repairs + 1
-                    post_x.append(xn)
-                    post_P.append(Pn)
                 logs = [math.log(max(m, 1e-300)) + f[1] for m, f in zip(mu, fits)]
                 top = max(logs)
                 if math.isfinite(top):
                     e = [math.exp(v - top) for v in logs]
                     mu = (e[0] / (e[0] + e[1]), e[1] / (e[0] + e[1]))
-                x, P, used = tuple(post_x), tuple(post_P), True
+                x, P, used, repairs = post_x, post_P, True, repairs + rep
                 outliers, cand, cand_P, tentative = 0, None, None, False
             elif prev.tentative or replaced:
                 # the game state changed (the ball is placed for a kick-off, a free kick, after a
@@ -324,8 +282,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     seen_speed = math.hypot(float(x[MOVING][2]), float(x[MOVING][3])) if used else prev.seen_speed_mm_s
     replaced = replaced and not used
     new = ImmState(now, inp.odometry, inp.head,
-                   (_ro(np.array(x[0])), _ro(np.array(x[1]))) if valid else None,
-                   (_ro(np.array(P[0])), _ro(np.array(P[1]))) if valid else None,
+                   _ro(x) if valid else None, _ro(P) if valid else None,
                    (float(mu[0]), float(mu[1])), mode, fss, outliers,
                    _ro(cand) if cand is not None else None, _ro(cand_P) if cand_P is not None else None,
                    cand_dt, tentative, game, replaced, unseen_s, seen_speed, rejected, repairs, gated)
@@ -343,21 +300,21 @@ def estimate(tick: Tick, st: ImmState, cfg: Optional[FilterConfig] = None) -> r.
                               vy_mm_s=0.0, cov=zero2.cov, moving=zero4, stationary=zero2, seen=False,
                               frames_since_seen=st.frames_since_seen, field_x_mm=float(px), field_y_mm=float(py),
                               valid=False, mode_probability=0.0)
-    xm, Pm = st.x[MOVING], st.P[MOVING]
-    xs, Ps = st.x[STATIONARY], st.P[STATIONARY]
-    moving = r.ModeEstimate(x=xm.tolist(), cov=Pm.tolist())
-    stationary = r.ModeEstimate(x=xs[:2].tolist(), cov=Ps[:2, :2].tolist())
+    (xm, xs), (Pm, Ps) = st.x.tolist(), st.P.tolist()
+    moving = r.ModeEstimate(x=xm, cov=Pm)
+    stationary = r.ModeEstimate(x=xs[:2], cov=[Ps[0][:2], Ps[1][:2]])
     x, y, vx, vy, cov = chosen(st.mode, moving, stationary)
     if cfg is not None and cfg.imm_combined_position:        # the IMM's output: mixture of both models
         a, b = st.mu
-        mix = a * xm[:2] + b * xs[:2]
-        d0, d1 = xm[:2] - mix, xs[:2] - mix
-        C = a * (Pm[:2, :2] + np.outer(d0, d0)) + b * (Ps[:2, :2] + np.outer(d1, d1))
-        x, y = float(mix[0]), float(mix[1])
-        cov = (0.5 * (C + C.T)).tolist()
+        x, y = a * xm[0] + b * xs[0], a * xm[1] + b * xs[1]
+        d0, d1 = (xm[0] - x, xm[1] - y), (xs[0] - x, xs[1] - y)
+        C = [[a * (Pm[i][k] + d0[i] * d0[k]) + b * (Ps[i][k] + d1[i] * d1[k]) for k in range(2)] for i in range(2)]
+        off = 0.5 * (C[0][1] + C[1][0])
+        cov = [[C[0][0], off], [off, C[1][1]]]                # symmetrised: (C + C^T) / 2
     fx, fy = to_field(x, y, px, py, pth)
-    return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=float(mode_weight(xm, Pm)), x_mm=x, y_mm=y,
-                          vx_mm_s=vx, vy_mm_s=vy, cov=cov, moving=moving, stationary=stationary,
+    w = float(mode_weight(st.x[MOVING], st.P[MOVING]))
+    return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=w, x_mm=x, y_mm=y, vx_mm_s=vx, vy_mm_s=vy, cov=cov,
+                          moving=moving, stationary=stationary,
                           seen=st.frames_since_seen == 0, frames_since_seen=st.frames_since_seen,
                           field_x_mm=float(fx), field_y_mm=float(fy), valid=True,
                           mode_probability=float(st.mu[MOVING]))

@@ -25,6 +25,13 @@ def _raising(exc):
     return run
 
 
+def _from(cause):
+    """What C code that ran a signal handler and then returned a result raises."""
+    e = SystemError("CPUDispatcher(<function imm_predict>) returned a result with an exception set")
+    e.__cause__ = cause
+    return e
+
+
 @pytest.mark.parametrize("exc, code, words", [
     (ValueError("boom"), 3, "internal error: ValueError: boom"),
     (AssertionError("n"), 3, "please report"),
@@ -34,6 +41,9 @@ def _raising(exc):
     (RecursionError("deep"), 2, "nested too deeply"),
     (KeyboardInterrupt(), 130, "interrupted"),
     (cli_main.Terminated(signal.SIGTERM), 143, "terminated"),
+    (_from(KeyboardInterrupt()), 130, "interrupted"),
+    (_from(cli_main.Terminated(signal.SIGTERM)), 143, "terminated"),
+    (_from(ValueError("x")), 3, "internal error: SystemError"),
     (BrokenPipeError(), 0, ""),
 ])
 def test_every_failure_has_its_exit_code_and_one_line(monkeypatch, capsys, tmp_path, exc, code, words):

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from filters import imm
+from filters import imm, kernels
 from filters.ball import ball_step, observation
 from filters.config import filter_preset
 from replay.core import records as r
@@ -64,7 +64,7 @@ def test_mixing_in_closed_form():
     P = (np.diag([100.0, 100.0, 1e4, 1e4]), np.diag([50.0, 50.0, 4e6, 4e6]))
     mu = (0.3, 0.7)
     Pi = np.array([[0.9, 0.1], [0.05, 0.95]])
-    x0, P0, c = imm._mix(x, P, mu, Pi)
+    x0, P0, c = kernels.mix(np.array(x), np.array(P), np.array(mu), Pi)
     c_ = [0.3 * 0.9 + 0.7 * 0.05, 0.3 * 0.1 + 0.7 * 0.95]
     np.testing.assert_allclose(c, c_, rtol=1e-14)
     for j in range(2):
@@ -94,10 +94,9 @@ def test_detection_reweights_by_the_innovation_likelihoods():
     z, R = observation(t.vision, 0.0, IMM)
     Pi = imm._transitions(FRAME * 1e-9, IMM, imm.rolling_speed(dataclasses.replace(prev, unseen_s=FRAME * 1e-9),
                                                                  IMM))
-    x0, P0, c = imm._mix(prev.x, prev.P, prev.mu, Pi)
     from filters.models import tick_inputs
     inp = tick_inputs(t, prev.time_ns, prev.odometry, prev.head, IMM)
-    xp, Pp, _ = imm._predict(x0, P0, inp, IMM)
+    xp, Pp, c, _ = imm.predict(prev.x, prev.P, prev.mu, Pi, inp, IMM)
     lik = []
     for j in range(2):
         S = Pp[j][:2, :2] + R
@@ -194,7 +193,7 @@ def test_an_improbable_wide_model_cannot_catch_a_false_positive():
     assert s.mu[imm.MOVING] < 0.1 and s.P[imm.MOVING][0, 0] > 1.5 * s.P[imm.STATIONARY][0, 0]
     assert not outs[120][1].seen and outs[120][0].outliers == 1
     z, R = observation(ticks[120].vision, 0.0, IMM)
-    fits = [imm._likelihood(z - s.x[j][:2], s.P[j][:2, :2] + R) for j in range(2)]
+    _, _, fits, _ = imm.update(s.x, s.P, z, R)
     assert fits[imm.MOVING][0] <= IMM.gate_chi2                      # inside the moving model's chi-square gate
     assert imm._inside(fits, (1.0, 0.0), IMM)                         # the moving model alone would take it
     assert not imm._inside(fits, (0.0, 1.0), IMM)

@@ -118,6 +118,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(error_line("input nested too deeply to process"), file=sys.stderr)
         return EXIT_USER
     except Exception as e:                      # a bug in offnao: never a traceback, never exit 1
+        signalled = e.__cause__ if isinstance(e, SystemError) else None
+        if isinstance(signalled, KeyboardInterrupt):
+            # a signal handled while C code ran Python (compiled code boxing a result, say): that
+            # C code returns "a result with an exception set" and the interrupt is the cause
+            terminated = isinstance(signalled, Terminated)
+            print("offnao: terminated" if terminated else "offnao: interrupted", file=sys.stderr)
+            return EXIT_SIGTERM if terminated else EXIT_SIGINT
         if os.environ.get("OFFNAO_DEBUG"):      # a developer asked for the traceback
             raise
         print(error_line(f"internal error: {type(e).__name__}: {e} (this is a bug in offnao; please report "
