@@ -45,7 +45,7 @@ from filters.config import FilterConfig
 from filters.models import (
     chosen,
     mahalanobis2,
-    mode_weight,
+    mode_weight_of,
     odometry_transform,
     placed_ball,
     tick_inputs,
@@ -157,13 +157,13 @@ _NONE3 = _ro(np.zeros(3))
 
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp, cfg: FilterConfig):
     """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
-    Returns (X, P, c, repairs), c the predicted mode probabilities."""
+    Returns (X, P, c, repairs, finite), c the predicted mode probabilities."""
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
     odo = _NONE3 if inp.dodo is None else np.array(inp.dodo, dtype=float)
     dhead = _NONE2 if inp.dhead is None else np.array(inp.dhead, dtype=float)
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
-    repairs = kernels.imm_predict(X, P, np.array(mu, dtype=float), Pi, inp.dt, extra, odo, dhead, packed(cfg), Xn, Pn, c)
-    return Xn, Pn, c, repairs
+    r = kernels.imm_predict(X, P, np.array(mu, dtype=float), Pi, inp.dt, extra, odo, dhead, packed(cfg), Xn, Pn, c)
+    return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0
 
 
 def update(X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
@@ -225,9 +225,9 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            xp, Pp, c, rep = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick), inp, cfg)
+            xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick), inp, cfg)
             repairs += rep
-            if math.isfinite(float(xp.sum()) + float(Pp.sum())):
+            if finite:
                 x, P, mu = xp, Pp, (float(c[0]), float(c[1]))
             else:
                 repairs += 1                              # keep the last sound state
@@ -312,7 +312,7 @@ def estimate(tick: Tick, st: ImmState, cfg: Optional[FilterConfig] = None) -> r.
         off = 0.5 * (C[0][1] + C[1][0])
         cov = [[C[0][0], off], [off, C[1][1]]]                # symmetrised: (C + C^T) / 2
     fx, fy = to_field(x, y, px, py, pth)
-    w = float(mode_weight(st.x[MOVING], st.P[MOVING]))
+    w = mode_weight_of(xm[2], xm[3], Pm[2][2], Pm[2][3], Pm[3][3])
     return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=w, x_mm=x, y_mm=y, vx_mm_s=vx, vy_mm_s=vy, cov=cov,
                           moving=moving, stationary=stationary,
                           seen=st.frames_since_seen == 0, frames_since_seen=st.frames_since_seen,

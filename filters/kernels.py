@@ -271,9 +271,11 @@ def imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c):
     (forward, left, turn; all 0: none) and head motion ``dhead`` (yaw, pitch; all 0: none),
     plus ``extra`` mm^2 of position noise (an unstable stance). Writes the predicted X, P and
     the predicted mode probabilities into Xn (2, 4), Pn (2, 4, 4), c (2,); returns the number
-    of repairs. (Outputs are written, not returned: a compiled function that returns arrays
-    runs Python code to box each one, about 1 us, and a signal arriving there surfaces as a
-    SystemError instead of KeyboardInterrupt.)"""
+    of repairs r, or -1 - r when the prediction is not finite (NaN or infinite).
+
+    (Outputs are written, not returned: a compiled function that returns arrays runs Python
+    code to box each one, about 1 us, and a signal arriving there surfaces as a SystemError
+    instead of KeyboardInterrupt.)"""
     X0, P0, c0 = mix(X, P, mu, Pi)
     c[0], c[1] = c0[0], c0[1]
     has_odo = odo[0] != 0.0 or odo[1] != 0.0 or odo[2] != 0.0
@@ -309,7 +311,13 @@ def imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c):
                 for b in range(2):
                     Pn[1, a, b] = Pj[a, b] + Q[a, b]
             Pn[1, 2, 2] = Pn[1, 3, 3] = prm[KICK_VAR]
-    return repairs
+    total = 0.0
+    for j in range(2):
+        for a in range(4):
+            total += Xn[j, a]
+            for b in range(4):
+                total += Pn[j, a, b]
+    return repairs if math.isfinite(total) else -1 - repairs
 
 
 def imm_update(X, P, z, R, Xn, Pn, fit):

@@ -225,8 +225,11 @@ def mahalanobis2(y0: float, y1: float, a: float, b: float, d: float) -> float:
 
 def mode_weight(x: np.ndarray, P: np.ndarray) -> float:
     """§3.2.2: w = v^T Sigma_v^-1 v from the moving mode's velocity and its 2x2 covariance."""
-    vx, vy = float(x[2]), float(x[3])
-    a, b, d = float(P[2, 2]), float(P[2, 3]), float(P[3, 3])
+    return mode_weight_of(float(x[2]), float(x[3]), float(P[2, 2]), float(P[2, 3]), float(P[3, 3]))
+
+
+def mode_weight_of(vx: float, vy: float, a: float, b: float, d: float) -> float:
+    """``mode_weight`` of the velocity (vx, vy) with covariance [[a, b], [b, d]]."""
     det = a * d - b * b
     if not det > 0.0:
         return 0.0

@@ -96,7 +96,8 @@ def test_detection_reweights_by_the_innovation_likelihoods():
                                                                  IMM))
     from filters.models import tick_inputs
     inp = tick_inputs(t, prev.time_ns, prev.odometry, prev.head, IMM)
-    xp, Pp, c, _ = imm.predict(prev.x, prev.P, prev.mu, Pi, inp, IMM)
+    xp, Pp, c, _, finite = imm.predict(prev.x, prev.P, prev.mu, Pi, inp, IMM)
+    assert finite
     lik = []
     for j in range(2):
         S = Pp[j][:2, :2] + R

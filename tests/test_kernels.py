@@ -31,8 +31,9 @@ def spd(rng, n, scale=100.0):
 def predict_k(X, P, mu, Pi, dt, extra, odo, dhead, prm):
     """kernels.imm_predict, its outputs returned: (X, P, c, repairs)."""
     Xn, Pn, c = np.full((2, 4), np.nan), np.full((2, 4, 4), np.nan), np.full(2, np.nan)
-    rep = kernels.imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c)
-    return Xn, Pn, c, rep
+    r = kernels.imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c)
+    assert (r >= 0) == (np.isfinite(Xn).all() and np.isfinite(Pn).all())
+    return Xn, Pn, c, r
 
 
 def update_k(X, P, z, R):
@@ -199,6 +200,20 @@ def test_the_filterpy_baseline_serves_the_imms_time_update_and_agrees():
     assert len(calls) == len(ticks) - 1                 # every tick after the first predicts once
     np.testing.assert_allclose(theirs, ours, rtol=1e-7, atol=1e-6)
     assert imm.predict.__module__ == "filters.imm"      # and it is put back
+
+
+def test_a_prediction_that_is_not_finite_says_so_with_its_repairs():
+    """imm_predict returns -1 - repairs for a NaN or infinite result (imm_step then keeps its
+    last sound state and counts one more repair)."""
+    X = np.zeros((2, 4))
+    P = np.stack([np.diag([100.0, -5.0, 1e4, 1e4]), np.eye(4)])     # the moving model: repaired
+    Pi = imm._transitions(1 / 30, IMM, 0.0)
+    mu = np.array([1.0, 0.0])
+    *_, r = predict_k(X, P, mu, Pi, 1 / 30, 0.0, np.zeros(3), np.zeros(2), imm.packed(IMM))
+    assert r == 1
+    X[1, 0] = np.inf                                                # 0 x inf in the mixing: NaN
+    *_, r = predict_k(X, P, mu, Pi, 1 / 30, 0.0, np.zeros(3), np.zeros(2), imm.packed(IMM))
+    assert r == -2
 
 
 def test_imm_update_matches_the_linear_update_and_the_likelihood():

@@ -84,4 +84,5 @@ def numpy_imm_predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp, cfg
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
     X0, P0, c = kernels.mix(X, P, np.asarray(mu, dtype=float), Pi)
     out = [numpy_model_predict(j, X0[j], P0[j], inp.dt, extra, inp.dodo, inp.dhead, cfg) for j in range(2)]
-    return np.stack([o[0] for o in out]), np.stack([o[1] for o in out]), c, out[0][2] + out[1][2]
+    Xn, Pn = np.stack([o[0] for o in out]), np.stack([o[1] for o in out])
+    return Xn, Pn, c, out[0][2] + out[1][2], bool(np.isfinite(Xn).all() and np.isfinite(Pn).all())
