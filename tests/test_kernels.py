@@ -43,17 +43,19 @@ def update_k(X, P, z, R):
     return Xn, Pn, fit[:2], fit[2:], rep
 
 
-def test_the_kernels_are_compiled_here():
-    """make test runs the compiled kernels (the environment does not switch them off)."""
-    assert os.environ.get("OFFNAO_JIT", "1") != "0" or "MUTANT_UNDER_TEST" in os.environ
-    if "MUTANT_UNDER_TEST" not in os.environ:
-        assert kernels.COMPILED and hasattr(kernels.imm_predict, "py_func")
+def test_the_kernels_are_compiled_unless_switched_off():
+    """make test runs the compiled kernels; OFFNAO_JIT=0 and mutation testing run the Python."""
+    off = os.environ.get("OFFNAO_JIT", "1") == "0" or "MUTANT_UNDER_TEST" in os.environ
+    assert kernels.COMPILED is (not off)
+    assert hasattr(kernels.imm_predict, "py_func") is (not off)
 
 
 def test_jit_is_off_when_asked_or_under_mutation(monkeypatch):
     def f():
         return 1
 
+    monkeypatch.delenv("OFFNAO_JIT", raising=False)
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
     assert jit.enabled({"f": f})
     monkeypatch.setenv("OFFNAO_JIT", "0")
     assert not jit.enabled({"f": f})
