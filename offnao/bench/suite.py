@@ -35,7 +35,11 @@ def machine() -> dict[str, Any]:
         ours = version("offnao")
     except PackageNotFoundError:
         ours = "(not installed)"
+    import numba
+
+    from filters import kernels
     return {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "kernels_compiled": kernels.COMPILED,
             "platform": platform.platform(), "machine": platform.machine(), "offnao": ours}
 
 
