@@ -24,9 +24,10 @@ from typing import IO, Callable, Iterable, Iterator, Optional
 
 import msgspec
 from mcap.exceptions import McapError
-from mcap.reader import SeekingReader
+from mcap.reader import FOOTER_SIZE, SeekingReader
 from mcap.records import Channel, Chunk, Message, MessageIndex, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
+from mcap.summary import Summary
 
 from replay.core import records as r
 from replay.core import topics as tp
@@ -176,6 +177,44 @@ class _Bounded:
         return self._f.read(left if n is None or n < 0 or n > left else n)
 
 
+_SUMMARIES: dict[tuple, Summary] = {}   # this process's parsed summaries, by file identity (_Summaries)
+_SUMMARIES_KEPT = 4
+
+
+class _Summaries(SeekingReader):
+    """mcap's SeekingReader whose summary is parsed once per file in this process. A replay
+    asks for it three to four times (the field and the scenario in the metadata, the start
+    jump, the skip plan): 0.15 s each for a 10-minute match. The key is the open file's
+    device, inode, size, modification time (ns) and its last 28 bytes (the footer: where the
+    summary is, and its CRC), so a rewritten file is parsed afresh; a summary that fails to
+    parse is not kept."""
+
+    def __init__(self, f) -> None:
+        super().__init__(f)
+        self._key: Optional[tuple] = None
+        try:
+            st = os.fstat(f.fileno())
+            at = f.tell()
+            if st.st_size >= FOOTER_SIZE + MAGIC_SIZE:
+                f.seek(st.st_size - FOOTER_SIZE - MAGIC_SIZE)
+                tail = f.read(FOOTER_SIZE + MAGIC_SIZE)
+                self._key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, tail)
+            f.seek(at)
+        except (OSError, AttributeError, ValueError):
+            self._key = None
+
+    def get_summary(self) -> Optional[Summary]:
+        hit = _SUMMARIES.get(self._key) if self._key is not None else None
+        if hit is not None:
+            return hit
+        summary = super().get_summary()
+        if summary is not None and self._key is not None:
+            while len(_SUMMARIES) >= _SUMMARIES_KEPT:
+                _SUMMARIES.pop(next(iter(_SUMMARIES)))
+            _SUMMARIES[self._key] = summary
+        return summary
+
+
 _OK, _SKIP, _UNKNOWN, _MISMATCH = range(4)  # what a channel's messages become (LogReader._plan)
 
 
@@ -320,7 +359,7 @@ class LogReader:
         if self.start_ns is None:
             return None, False
         try:
-            summary = SeekingReader(f).get_summary()
+            summary = _Summaries(f).get_summary()
         except Exception:  # noqa: BLE001 - no usable summary: stream from the start
             summary = None
         f.seek(0)
@@ -345,7 +384,7 @@ class LogReader:
         for s in summary.schemas.values():
             self.stats.schemas[s.name] = s.encoding
         try:  # metadata records before the first kept chunk would be jumped over
-            for md in SeekingReader(f).iter_metadata():
+            for md in _Summaries(f).iter_metadata():
                 self.stats.metadata[md.name] = dict(md.metadata)
         except Exception:  # noqa: BLE001 - no metadata index: the stream may still hold some
             pass
@@ -521,7 +560,7 @@ class LogReader:
             return None
         at = f.tell()
         try:
-            summary = SeekingReader(f).get_summary()
+            summary = _Summaries(f).get_summary()
         except Exception:  # noqa: BLE001 - no usable summary: no skipping
             summary = None
         finally:
@@ -746,7 +785,7 @@ def read_metadata(path: PathLike) -> dict[str, dict[str, str]]:
         with open(path, "rb") as raw:
             f = _Bounded(raw)
             try:
-                for md in SeekingReader(f).iter_metadata():
+                for md in _Summaries(f).iter_metadata():
                     out[md.name] = dict(md.metadata)
                 return out
             except Exception:  # noqa: BLE001 - no usable summary: stream the head
@@ -765,7 +804,7 @@ def summary_counts(path: PathLike) -> Optional[dict[str, int]]:
     """Per-topic message counts from the summary's statistics, if the file has them."""
     try:
         with open(path, "rb") as f:
-            summary = SeekingReader(f).get_summary()
+            summary = _Summaries(f).get_summary()
     except Exception:  # noqa: BLE001 - any failure means "use the streaming count"
         return None
     if summary is None or summary.statistics is None:
