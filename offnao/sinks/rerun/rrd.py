@@ -8,6 +8,7 @@ from typing import Any, Iterable, Optional
 
 import rerun as rr
 
+from offnao.sinks.heap import frozen_heap
 from offnao.sinks.rerun.blueprint import default_blueprint
 from offnao.sinks.rerun.sink import FLUSH_EVERY, RrdSummary, make_sink, peek_robots
 from replay.core.field import SPL2011, FieldGeometry
@@ -33,8 +34,9 @@ def write_rrd(results: Iterable[Any], path, *, field: FieldGeometry = SPL2011,
     path = Path(path)
     out = AtomicPath(path)
     try:
-        summary = _write(results, out.tmp, field, application_id, recording_name, robots, threshold,
-                         config, flush_every, whatif, scenario, follow)
+        with frozen_heap():
+            summary = _write(results, out.tmp, field, application_id, recording_name, robots, threshold,
+                             config, flush_every, whatif, scenario, follow)
         out.commit()
     except BaseException:
         out.abort()
