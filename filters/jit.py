@@ -11,7 +11,7 @@ first run on a machine pays the compilation (docs/performance.md, "Third pass").
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
 
 def enabled(functions: dict[str, Callable[..., Any]]) -> bool:
@@ -21,14 +21,32 @@ def enabled(functions: dict[str, Callable[..., Any]]) -> bool:
     return not any(hasattr(f, "__wrapped__") for f in functions.values())
 
 
-def compile_in(namespace: dict[str, Any], names: list[str]) -> bool:
-    """Replace each named function in ``namespace`` by its compiled version (lazily compiled
-    at the first call, then cached). Returns whether it did."""
+def compile_in(namespace: dict[str, Any], names: list[str],
+               signatures: Optional[dict[str, tuple[str, ...]]] = None) -> bool:
+    """Replace each named function in ``namespace`` by its compiled version, in ``names``'
+    order (a function must come after those it calls). Returns whether it did.
+
+    A function without a signature is compiled at its first call for the types it gets. One
+    in ``signatures`` (its argument types: ``"f8"`` a float, ``"roN"`` / ``"rwN"`` a C-ordered
+    N-dimensional float64 array, read-only or writable; it returns an integer) is compiled
+    once, at import, for exactly those: a writable array converts to a read-only parameter,
+    so state arrays (read-only) and fresh ones (writable) share one compiled version instead
+    of one each, which the first run on a machine would otherwise compile, ~9 s apiece."""
     functions = {n: namespace[n] for n in names}
     if not enabled(functions):
         return False
     import numba
+    from numba import types as nt
+
+    def typ(code: str):
+        if code == "f8":
+            return nt.float64
+        return nt.Array(nt.float64, int(code[2:]), "C", readonly=code.startswith("ro"))
 
     for n, f in functions.items():
-        namespace[n] = numba.njit(cache=True, nogil=True)(f)
+        sig = (signatures or {}).get(n)
+        if sig is None:
+            namespace[n] = numba.njit(cache=True, nogil=True)(f)
+        else:
+            namespace[n] = numba.njit([nt.int64(*map(typ, sig))], cache=True, nogil=True)(f)
     return True

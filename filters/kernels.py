@@ -364,4 +364,8 @@ def imm_update(X, P, z, R, Xn, Pn, fit):
 
 KERNELS = ["cholesky", "sym_eig", "repair_psd", "_symmetrise", "mix", "_odometry", "_head", "_roll", "ukf_predict",
            "imm_predict", "imm_update"]
-COMPILED = jit.compile_in(globals(), KERNELS)
+SIGNATURES = {
+    "imm_predict": ("ro2", "ro3", "ro1", "ro2", "f8", "f8", "ro1", "ro1", "ro1", "rw2", "rw3", "rw1"),
+    "imm_update": ("ro2", "ro3", "ro1", "ro2", "rw2", "rw3", "rw1"),
+}
+COMPILED = jit.compile_in(globals(), KERNELS, SIGNATURES)
