@@ -43,6 +43,7 @@ import numpy as np
 from filters import kernels, ukf
 from filters.config import FilterConfig
 from filters.models import (
+    TickInputs,
     chosen,
     mahalanobis2,
     mode_weight_of,
@@ -155,7 +156,7 @@ _NONE2 = _ro(np.zeros(2))
 _NONE3 = _ro(np.zeros(3))
 
 
-def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp, cfg: FilterConfig):
+def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):
     """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
     Returns (X, P, c, repairs, finite), c the predicted mode probabilities."""
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
