@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from offnao.errors import warn
 from offnao.pipeline import load_config, open_replay
 from replay.core.field import FIELDS
-from replay.io.bag.importer import ImportReport, import_bags
 from replay.io.bag.source import bag_kind
 from replay.io.reader import read_metadata
 from replay.loop.replayer import Replayer
+
+if TYPE_CHECKING:                       # the importer (0.1 s to import) only when a bag is given
+    from replay.io.bag.importer import ImportReport
 
 
 def finite(text: str) -> float:
@@ -111,6 +113,7 @@ def log_to_replay(args) -> tuple[str, Optional[ImportReport]]:
     tmp = tempfile.TemporaryDirectory(prefix="offnao-bag-")
     _IMPORTED.append(tmp)
     out = os.path.join(tmp.name, "imported.mcap")
+    from replay.io.bag.importer import import_bags
     rep = import_bags([args.log], out, profile=getattr(args, "profile", None), players=getattr(args, "player", None))
     for line in rep.warnings:
         warn(line)
