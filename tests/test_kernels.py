@@ -297,3 +297,52 @@ def test_compiled_and_uncompiled_kernels_agree_bit_for_bit():
     assert on[0] is True and off[0] is False
     assert len(on[1]) == 60
     assert on[1] == off[1]
+
+
+def test_signals_that_arrive_while_the_kernels_load_are_handled_after_it():
+    """LLVM calls back into Python while numba loads or compiles, and ctypes drops what a
+    callback raises: a SIGTERM there was lost (the command finished with exit 0). Held, it is
+    handed to its own handler when the block ends."""
+    import signal
+
+    class Stop(Exception):
+        pass
+
+    def stop(signum, _frame):
+        raise Stop(signum)
+
+    before = signal.signal(signal.SIGTERM, stop)
+    try:
+        ran = []
+        with pytest.raises(Stop):
+            with jit.signals_held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                ran.append("after the signal")            # the block is not cut short
+        assert ran == ["after the signal"]
+        assert signal.getsignal(signal.SIGTERM) is stop     # the handler is put back
+        with jit.signals_held():                            # nothing arrived: nothing raised
+            pass
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
+def test_compile_in_loads_the_kernels_with_signals_held(monkeypatch):
+    import contextlib
+
+    entered = []
+
+    @contextlib.contextmanager
+    def recorded():
+        entered.append(1)
+        yield
+
+    monkeypatch.delenv("OFFNAO_JIT", raising=False)
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
+    monkeypatch.setattr(jit, "signals_held", recorded)
+
+    def f(x):
+        return x
+
+    ns = {"f": f}
+    assert jit.compile_in(ns, ["f"]) is True and entered == [1]
+    assert ns["f"](3) == 3 and ns["f"].py_func is f
