@@ -208,8 +208,6 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     rejected = prev.rejected + (1 if inp.rejected else 0)
     repairs, gated = prev.repairs, prev.gated
     x, P, mu = prev.x, prev.P, prev.mu
-    if x is not None and not isinstance(x, np.ndarray):      # a state built by hand, one array per model
-        x, P = np.array(x, dtype=float), np.array(P, dtype=float)
     cand, cand_P, cand_dt, outliers = prev.cand, prev.cand_P, prev.cand_dt + inp.dt, prev.outliers
     used, tentative = False, prev.tentative
     game = tick.game.state if tick.game is not None else prev.game

@@ -494,7 +494,7 @@ def test_a_model_of_probability_zero_mixes_only_with_itself():
     x = (np.array([6000.0, 0.0, 0.0, 0.0]), np.array([1500.0, 0.0, 0.0, 0.0]))
     P = (np.diag([100.0, 100.0, 1e4, 1e4]), np.diag([100.0, 100.0, 1500.0 ** 2, 1500.0 ** 2]))
     odo0 = r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0)
-    s0 = imm.ImmState(time_ns=0, odometry=odo0, x=x, P=P, mu=(0.5, 0.5), seen_speed_mm_s=0.0)
+    s0 = imm.ImmState(time_ns=0, odometry=odo0, x=np.array(x), P=np.array(P), mu=(0.5, 0.5), seen_speed_mm_s=0.0)
     s1, e1 = ball_step(s0, tick(1, 1500.0, 0.0, t_ns=0, odo=(0.0, 0.0, 0.0)), IMM)
     assert e1.seen and s1.mu == (0.0, 1.0)
     s2, e2 = ball_step(s1, tick(2, t_ns=s1.time_ns, odo=(100.0, 0.0, 0.0)), IMM)
@@ -514,8 +514,7 @@ def test_a_dt_zero_tick_with_nothing_changed_leaves_the_state_bit_identical():
 
 
 def _checkpoint(x, P, mu=(0.5, 0.5), **kw):
-    return imm.ImmState(time_ns=0, x=tuple(np.array(a, float) for a in x), P=tuple(np.array(a, float) for a in P),
-                        mu=mu, **kw)
+    return imm.ImmState(time_ns=0, x=np.array(x, float), P=np.array(P, float), mu=mu, **kw)
 
 
 def test_repairs_of_the_prediction_and_the_update_add_up():
@@ -634,7 +633,7 @@ def test_with_one_model_certain_an_odometry_only_tick_keeps_both_models_their_ow
     xs = (near, far) if certain == 0 else (far, near)
     P = (np.diag([100.0, 100.0, 1e4, 1e4]), np.diag([100.0, 100.0, 1500.0 ** 2, 1500.0 ** 2]))
     odo0 = r.Odometry(forward_mm=0.0, left_mm=0.0, turn_rad=0.0)
-    s0 = imm.ImmState(time_ns=0, odometry=odo0, x=xs, P=P, mu=(0.5, 0.5))
+    s0 = imm.ImmState(time_ns=0, odometry=odo0, x=np.array(xs), P=np.array(P), mu=(0.5, 0.5))
     s1, e1 = ball_step(s0, tick(1, 1500.0, 0.0, t_ns=0, odo=(0.0, 0.0, 0.0)), IMM)
     want_mu = (1.0, 0.0) if certain == 0 else (0.0, 1.0)
     assert e1.seen and s1.mu == want_mu
