@@ -255,12 +255,17 @@ def pose_array(pose) -> tuple[float, float, float]:
     return (pose.x_mm, pose.y_mm, pose.theta_rad)
 
 
-def cov2(m, i: int = 0) -> list[list[float]]:
-    """The 2x2 block at (i, i) of a covariance given as nested lists (nan if too small)."""
+def cov2(m, i: int = 0) -> tuple[float, float, float, float]:
+    """The 2x2 block at (i, i) of a covariance given as nested lists, row by row (nan if too
+    small)."""
     try:
-        return [[float(m[i][i]), float(m[i][i + 1])], [float(m[i + 1][i]), float(m[i + 1][i + 1])]]
+        r0, r1 = m[i], m[i + 1]
+        return (float(r0[i]), float(r0[i + 1]), float(r1[i]), float(r1[i + 1]))
     except (IndexError, TypeError):
-        return [[math.nan, math.nan], [math.nan, math.nan]]
+        return NAN4
+
+
+NAN4 = (math.nan, math.nan, math.nan, math.nan)
 
 
 def pick_robot(results: Iterable, robot: Optional[int] = None,

@@ -130,6 +130,12 @@ class DecisionDiff:
 DIFF_AGAINST = ("logged", "their")
 
 
+def decision_differs(now: Any, logged: Any) -> bool:
+    """--diff's rule: a recomputed decision differs from the logged one when its state or its
+    action does (the reason may change freely)."""
+    return logged.action != now.action or logged.state != now.state
+
+
 def decision_diffs(results: Iterable[TickResult], against: str = "logged") -> Iterator[DecisionDiff]:
     """Ticks whose recomputed decision differs from the logged one (state or action), or with
     ``against="their"`` from the robot's own behaviour's motion command (its action_type
@@ -150,6 +156,6 @@ def decision_diffs(results: Iterable[TickResult], against: str = "logged") -> It
         a = res.logged_decision
         if a is None:
             continue
-        if a.action != b.action or a.state != b.state:
+        if decision_differs(b, a):
             yield DecisionDiff(res.robot, res.frame, res.time_ns, a.action, a.state, a.reason,
                                b.action, b.state, b.reason)

@@ -55,6 +55,10 @@ def _u32(c, a: int = 255) -> int:
     return draw.rgba32(c, a)
 
 
+# a true robot's colour by whether it is an opponent (TruthRobot.team == 1)
+_TRUTH_COLOURS = {False: _u32(draw.TRUTH_ROBOT), True: _u32(draw.TRUTH_OPPONENT)}
+
+
 class RerunSink:
     """Collects TickResults per robot and sends them to a RecordingStream in columns."""
 
@@ -144,11 +148,12 @@ class RerunSink:
             tr["ball"].append((tb.x_mm, tb.y_mm, tb.vx_mm_s, tb.vy_mm_s))
             robs = sorted((res.truth_robots or {}).items())
             tr["n"].append(len(robs))
+            rob, lab, col = tr["rob"], tr["lab"], tr["col"]
             for k, v in robs:
-                tr["rob"].append((v.x_mm, v.y_mm, v.theta_rad))
+                rob += (v.x_mm, v.y_mm, v.theta_rad)
                 opp = getattr(v, "team", None) == 1
-                tr["lab"].append(f"{'opp ' if opp else ''}{k}" + (f" {v.stance}" if v.stance else ""))
-                tr["col"].append(_u32(draw.truth_robot_colour(v)))
+                lab.append(f"{'opp ' if opp else ''}{k}" + (f" {v.stance}" if v.stance else ""))
+                col.append(_TRUTH_COLOURS[opp])
         self._pending += 1
         if self._pending >= self.flush_every:
             self.flush()
