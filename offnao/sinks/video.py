@@ -117,80 +117,124 @@ def _pt(p) -> tuple[int, int]:
     return int(p[0]), int(p[1])
 
 
-def _finite(*vals) -> bool:
-    return all(np.all(np.isfinite(v)) for v in vals)
+@dataclass
+class RobotPixels:
+    """Every mark of a robot's rows (RobotArrays) in pixels, computed for all rows at once:
+    a batch's numpy calls instead of a few dozen per frame (docs/performance.md, "Fourth
+    pass"). A row's marks are drawn only where its flags say."""
+
+    pose: np.ndarray            # (N, 2) the robot
+    heading: np.ndarray         # (N, 2) the tip of its heading line
+    pose_cov: np.ndarray        # (N, K, 2) the outline of its position's uncertainty
+    pose_faint: np.ndarray      # (N,)
+    vision: np.ndarray          # (N, 2) the detection
+    team_ok: np.ndarray         # (N,) a valid, finite team ball
+    team: np.ndarray
+    team_var: np.ndarray        # (N, K, 2) its variance's circle
+    team_faint: np.ndarray
+    modes: tuple                # (name, hue, chosen (N,), finite (N,), point, outline-drawn (N,), outline, faint)
+    velocity_ok: np.ndarray     # (N,) the moving mode's velocity is finite
+    velocity: np.ndarray        # (N, 2) the tip of its arrow
+    squat: np.ndarray           # (N, 2, 2) the goalie's squat range
+    dive: np.ndarray            # (N, 2, 2, 2) and its two dive ranges
+    hit: np.ndarray             # (N,) a crossing point to draw
+    intercept: np.ndarray       # (N, 2)
+    estimate: np.ndarray        # (N, 2) the chosen estimate, where the intercept line starts
 
 
-def _outline(img: np.ndarray, cv: FieldCanvas, strip: np.ndarray, faint: bool, rgb, thick: int) -> None:
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    return np.isfinite(a.reshape(len(a), -1)).all(1)
+
+
+def robot_pixels(cv: FieldCanvas, a: RobotArrays) -> RobotPixels:
+    px = cv.px
+    pose2 = a.pose[:, :2]
+    pose_strip, pose_radius = draw.uncertainty(pose2, a.pose_cov)
+    team_strip, team_radius = draw.uncertainty(a.team[:, :2], var=a.team[:, 2])
+    modes = []
+    for name, pos, cov, hue, chosen in (
+            ("stationary", a.sta_field, a.sta_cov_field, draw.STATIONARY, ~a.moving_chosen),
+            ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, a.moving_chosen)):
+        strip, radius = draw.uncertainty(pos, cov)
+        modes.append((name, hue, chosen, _finite_rows(pos), px(pos), _finite_rows(cov), px(strip),
+                      draw.faint(radius, a.unseen_s)))
+    gl = draw.goalie_line(a.pose)
+    return RobotPixels(
+        pose=px(pose2), heading=px(pose2 + draw.heading_arrows(a.pose)),
+        pose_cov=px(pose_strip), pose_faint=draw.faint(pose_radius),
+        vision=px(a.vision_field),
+        team_ok=a.team_valid & _finite_rows(a.team), team=px(a.team[:, :2]), team_var=px(team_strip),
+        team_faint=draw.faint(team_radius), modes=tuple(modes),
+        velocity_ok=_finite_rows(a.mov_v_field),
+        velocity=px(a.mov_field + a.mov_v_field * draw.VELOCITY_HORIZON_S),
+        squat=px(gl.squat), dive=px(gl.dive),
+        hit=np.isfinite(a.intercept_field[:, 0]) & a.ball_valid,
+        intercept=px(a.intercept_field), estimate=px(a.est_field))
+
+
+def _outline(img: np.ndarray, strip: np.ndarray, faint: bool, rgb, thick: int) -> None:
     """An uncertainty outline: faint ones (shapes.faint) thin and faded into the field's green."""
     col = draw.bgr(draw.fade(rgb) if faint else rgb)
-    cv2.polylines(img, [cv.px(strip)], False, col, 1 if faint else thick, cv2.LINE_AA)
+    cv2.polylines(img, [strip], False, col, 1 if faint else thick, cv2.LINE_AA)
 
 
-def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1) -> None:
-    """Everything of robot `a` (row i) that the Rerun field view shows."""
+def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1,
+               pix: Optional[RobotPixels] = None) -> None:
+    """Everything of robot `a` (row i) that the Rerun field view shows. `pix`: the arrays'
+    marks in pixels (robot_pixels), computed here if not given."""
     aa = cv2.LINE_AA
+    p = robot_pixels(cv, a) if pix is None else pix
     rgb = draw.robot_colour(a.robot)
     colour = draw.bgr(rgb)
     if a.has_pose[i]:
-        pose = a.pose[i:i + 1] if i >= 0 else a.pose[-1:]
-        c = cv.px(pose[0, :2])
-        strip, radius = draw.uncertainty(pose[:, :2], a.pose_cov[[i]])
-        _outline(img, cv, strip[0], bool(draw.faint(radius)[0]), rgb, 1)
-        cv2.circle(img, _pt(c), cv.mm(100, 3), colour, -1, aa)
-        tip = cv.px(pose[0, :2] + draw.heading_arrows(pose)[0])
-        cv2.line(img, _pt(c), _pt(tip), colour, 2, aa)
-        cv2.putText(img, str(a.robot), (int(c[0]) + 8, int(c[1]) - 8), FONT, 0.45, (255, 255, 255), 1, aa)
+        c = _pt(p.pose[i])
+        _outline(img, p.pose_cov[i], bool(p.pose_faint[i]), rgb, 1)
+        cv2.circle(img, c, cv.mm(100, 3), colour, -1, aa)
+        cv2.line(img, c, _pt(p.heading[i]), colour, 2, aa)
+        cv2.putText(img, str(a.robot), (c[0] + 8, c[1] - 8), FONT, 0.45, (255, 255, 255), 1, aa)
     if a.seen[i]:
-        cv2.circle(img, _pt(cv.px(a.vision_field[i])), 3, draw.bgr(draw.VISION), -1, aa)
-    if a.team_valid[i] and _finite(a.team[i]):
-        tc = cv.px(a.team[i, :2])
-        strip, radius = draw.uncertainty(a.team[[i], :2], var=a.team[[i], 2])
-        _outline(img, cv, strip[0], bool(draw.faint(radius)[0]), draw.TEAM, 1)
-        cv2.circle(img, _pt(tc), 4, draw.bgr(draw.TEAM), -1, aa)
+        cv2.circle(img, _pt(p.vision[i]), 3, draw.bgr(draw.VISION), -1, aa)
+    if p.team_ok[i]:
+        _outline(img, p.team_var[i], bool(p.team_faint[i]), draw.TEAM, 1)
+        cv2.circle(img, _pt(p.team[i]), 4, draw.bgr(draw.TEAM), -1, aa)
     if a.ball_valid[i]:
-        moving = bool(a.moving_chosen[i])
-        for mode, pos, cov, hue, chosen in (
-                ("stationary", a.sta_field, a.sta_cov_field, draw.STATIONARY, not moving),
-                ("moving", a.mov_field, a.mov_cov_field, draw.MOVING, moving)):
-            if not _finite(pos[i]):
+        for mode, hue, chosen, finite, point, cov_ok, strip, faint in p.modes:
+            if not finite[i]:
                 continue
-            rgb_mode = hue if chosen else draw.dim(hue)
+            on = bool(chosen[i])
+            rgb_mode = hue if on else draw.dim(hue)
             col = draw.bgr(rgb_mode)
-            thick = 2 if chosen else 1
-            if _finite(cov[i]):
-                strip, radius = draw.uncertainty(pos[[i]], cov[[i]])
-                _outline(img, cv, strip[0], bool(draw.faint(radius, a.unseen_s[[i]])[0]), rgb_mode, thick)
-            p = cv.px(pos[i])
-            if mode == "moving" and _finite(a.mov_v_field[i]):
-                tip = cv.px(pos[i] + a.mov_v_field[i] * draw.VELOCITY_HORIZON_S)
-                cv2.arrowedLine(img, _pt(p), _pt(tip), col, thick, aa, tipLength=0.15)
-            cv2.circle(img, _pt(p), 6 if chosen else 4, col, -1, aa)
+            thick = 2 if on else 1
+            if cov_ok[i]:
+                _outline(img, strip[i], bool(faint[i]), rgb_mode, thick)
+            c = _pt(point[i])
+            if mode == "moving" and p.velocity_ok[i]:
+                cv2.arrowedLine(img, c, _pt(p.velocity[i]), col, thick, aa, tipLength=0.15)
+            cv2.circle(img, c, 6 if on else 4, col, -1, aa)
     if a.has_decision[i] and a.has_pose[i]:
-        pose = a.pose[[i]]
-        gl = draw.goalie_line(pose)
-        for seg in gl.dive[0]:
-            cv2.line(img, _pt(cv.px(seg[0])), _pt(cv.px(seg[1])), draw.bgr(draw.DIVE), 2, aa)
-        cv2.line(img, _pt(cv.px(gl.squat[0, 0])), _pt(cv.px(gl.squat[0, 1])), draw.bgr(draw.SQUAT), 3, aa)
-        if np.isfinite(a.intercept_field[i, 0]) and a.ball_valid[i]:
-            ip = cv.px(a.intercept_field[i])
-            cv2.line(img, _pt(cv.px(a.est_field[i])), _pt(ip), draw.bgr(draw.INTERCEPT), 1, aa)
-            cv2.circle(img, _pt(ip), 6, draw.bgr(draw.INTERCEPT), -1, aa)
+        for seg in p.dive[i]:
+            cv2.line(img, _pt(seg[0]), _pt(seg[1]), draw.bgr(draw.DIVE), 2, aa)
+        sq = p.squat[i]
+        cv2.line(img, _pt(sq[0]), _pt(sq[1]), draw.bgr(draw.SQUAT), 3, aa)
+        if p.hit[i]:
+            ip = _pt(p.intercept[i])
+            cv2.line(img, _pt(p.estimate[i]), ip, draw.bgr(draw.INTERCEPT), 1, aa)
+            cv2.circle(img, ip, 6, draw.bgr(draw.INTERCEPT), -1, aa)
 
 
 def draw_truth(img: np.ndarray, cv: FieldCanvas, res: Any) -> None:
     aa = cv2.LINE_AA
     for _, tr in sorted((res.truth_robots or {}).items()):
-        pose = np.array([[tr.x_mm, tr.y_mm, tr.theta_rad]])
-        c = cv.px(pose[0, :2])
+        c = cv.pt(tr.x_mm, tr.y_mm)
         col = draw.bgr(draw.truth_robot_colour(tr))
-        cv2.circle(img, _pt(c), cv.mm(120, 4), col, 1, aa)
-        cv2.line(img, _pt(c), _pt(cv.px(pose[0, :2] + draw.heading_arrows(pose, 200.0)[0])), col, 1, aa)
+        cv2.circle(img, c, cv.mm(120, 4), col, 1, aa)
+        cv2.line(img, c, cv.pt(tr.x_mm + 200.0 * math.cos(tr.theta_rad), tr.y_mm + 200.0 * math.sin(tr.theta_rad)),
+                 col, 1, aa)
     tb = res.truth_ball
     if tb is not None:
-        c = cv.px((tb.x_mm, tb.y_mm))
-        cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), draw.bgr(draw.TRUTH_BALL), -1, aa)
-        cv2.circle(img, _pt(c), cv.mm(cv.field.ball_radius_mm, 4), (0, 0, 0), 1, aa)
+        c = cv.pt(tb.x_mm, tb.y_mm)
+        cv2.circle(img, c, cv.mm(cv.field.ball_radius_mm, 4), draw.bgr(draw.TRUTH_BALL), -1, aa)
+        cv2.circle(img, c, cv.mm(cv.field.ball_radius_mm, 4), (0, 0, 0), 1, aa)
 
 
 def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int, role: Optional[str]) -> None:
@@ -214,17 +258,17 @@ def caption(img: np.ndarray, cv: FieldCanvas, res: Any, a: RobotArrays, i: int, 
         cv2.putText(img, reason, (8, y0 + 40), FONT, 0.45, (200, 230, 255), 1, cv2.LINE_AA)
 
 
-def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, tuple[RobotArrays, int]], res: Any,
-                 role: Optional[str]) -> np.ndarray:
-    """One BGR frame: the field, truth, every robot as last seen (its arrays and the row of
-    its latest tick), the caption."""
+def render_frame(cv: FieldCanvas, follow: int, latest: dict[int, tuple[RobotArrays, int, RobotPixels]],
+                 res: Any, role: Optional[str]) -> np.ndarray:
+    """One BGR frame: the field, truth, every robot as last seen (its arrays, the row of its
+    latest tick and the arrays' pixels), the caption."""
     img = cv.background.copy()
     draw_truth(img, cv, res)
     for rid in sorted(latest):
         if rid != follow:
             draw_robot(img, cv, *latest[rid])
-    a, i = latest[follow]
-    draw_robot(img, cv, a, i)
+    a, i, pix = latest[follow]
+    draw_robot(img, cv, a, i, pix)
     caption(img, cv, res, a, i, role)
     return img
 
@@ -314,7 +358,8 @@ class _Drawer:
     def __init__(self, cv: FieldCanvas, follow: Optional[int], q: queue.Queue, errors: list) -> None:
         self.cv, self.follow, self.q, self.errors = cv, follow, q, errors     # errors: the encoder's
         self.cols: dict[int, RobotColumns] = {}
-        self.latest: dict[int, tuple[RobotArrays, int]] = {}    # each robot's arrays and the row of its last tick
+        # each robot's arrays, the row of its last tick and the arrays' pixels
+        self.latest: dict[int, tuple[RobotArrays, int, RobotPixels]] = {}
         self.role: Optional[str] = None                         # the followed robot's, as at its last tick
         self.frames = 0
 
@@ -322,7 +367,7 @@ class _Drawer:
         by_robot: dict[int, list] = {}
         for res in batch:
             by_robot.setdefault(res.robot, []).append(res)
-        arrays: dict[int, RobotArrays] = {}
+        arrays: dict[int, tuple[RobotArrays, RobotPixels]] = {}
         for rid, rs in by_robot.items():
             col = self.cols.get(rid)
             if col is None:
@@ -330,12 +375,14 @@ class _Drawer:
             col.clear()                                   # keeps the role and when it last saw the ball
             for res in rs:
                 col.add(res)
-            arrays[rid] = col.arrays()
+            a = col.arrays()
+            arrays[rid] = (a, robot_pixels(self.cv, a))
         row = dict.fromkeys(by_robot, -1)
         for res in batch:
             rid = res.robot
             row[rid] += 1
-            self.latest[rid] = (arrays[rid], row[rid])
+            a, pix = arrays[rid]
+            self.latest[rid] = (a, row[rid], pix)
             if rid != self.follow:
                 continue
             if self.errors:                               # the encoder failed: stop drawing
