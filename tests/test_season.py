@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from offnao.cli.season import Task, robot_groups, run_tasks
+from offnao.cli.season import GOALIE_TICK_COST, Task, robot_cost, robot_groups, run_tasks
 
 OFFNAO = str(Path(sys.executable).with_name("offnao"))
 
@@ -95,6 +95,21 @@ def test_robot_groups_deal_round_robin():
     assert robot_groups([3, 1, 2, 5, 4], 2) == [(1, 3, 5), (2, 4)]
     assert robot_groups([1], 4) == [(1,)]
     assert robot_groups([1, 2, 3], 1) == [(1, 2, 3)]
+
+
+def test_robot_groups_balance_the_goalie_against_the_others():
+    """A match's goalie costs more than a striker: with 2 jobs it goes alone, not with robot 3
+    (round robin's (1, 3) | (2) made one process do 70 % of the work)."""
+    counts = {f"/robot/{r}/vision/ball": 3691 for r in (1, 2, 3)} | {"/robot/1/behaviour": 3691}
+    cost = {r: robot_cost(counts, r) for r in (1, 2, 3)}
+    assert cost[1] == pytest.approx(GOALIE_TICK_COST * 3691) and cost[2] == cost[3] == 3691
+    assert robot_groups([1, 2, 3], 2, cost) == [(1,), (2, 3)]
+    # five robots: the goalie and one striker against three strikers (1.5 + 1 against 3)
+    five = {r: (1.5 if r == 1 else 1.0) for r in range(1, 6)}
+    assert robot_groups(range(1, 6), 2, five) == [(1, 4), (2, 3, 5)]
+    # a robot with few ticks is a light one
+    assert robot_groups([1, 2, 3], 2, {1: 10.0, 2: 10.0, 3: 1.0}) == [(1, 3), (2,)]
+    assert robot_groups([1, 2, 3], 2, {1: 1.0, 2: 10.0, 3: 10.0}) == [(1, 2), (3,)]
 
 
 def test_dask_runs_every_task_on_the_cluster_workers(logs):

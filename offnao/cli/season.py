@@ -116,11 +116,34 @@ def run_tasks(tasks: Sequence[Task], *, jobs: int = 1, dask: Any = None) -> list
     return run_units(replay_task, tasks, workers=jobs, dask=dask, desc="logs")
 
 
-def robot_groups(robots: Sequence[int], jobs: int) -> list[tuple[int, ...]]:
-    """``robots`` dealt into at most ``jobs`` groups, round robin (robots cost alike)."""
-    rs = sorted(robots)
+# A goalie's tick costs about 1.5 of another robot's: it runs the goalie step as well as the
+# ball model (ours: `offnao replay match2 --json --robot N`, 2026-12-23, 2.50 s for the goalie,
+# 2.09 and 1.87 s for the strikers, ~1.5 s of it process start-up; the bench's goalie step is
+# 44-66 us beside a ~150 us tick)
+GOALIE_TICK_COST = 1.5
+
+
+def robot_cost(counts: dict[str, int], robot: int) -> float:
+    """What replaying ``robot`` of a log costs, from its summary's message counts: its ticks,
+    weighted by GOALIE_TICK_COST if it logged goalie decisions."""
+    ticks = counts.get(f"/robot/{robot}/vision/ball", 0)
+    return ticks * (GOALIE_TICK_COST if counts.get(f"/robot/{robot}/behaviour") else 1.0)
+
+
+def robot_groups(robots: Sequence[int], jobs: int, cost: Optional[dict[int, float]] = None) -> list[tuple[int, ...]]:
+    """``robots`` in at most ``jobs`` groups of about equal ``cost`` (robot -> cost; default
+    all alike): the costliest first, each onto the group with the least so far (longest
+    processing time first). Equal costs deal round robin. Each group's robots ascending."""
+    rs = sorted(set(robots))
     n = max(1, min(jobs, len(rs)))
-    return [tuple(rs[i::n]) for i in range(n) if rs[i::n]]
+    cost = cost or {}
+    groups: list[list[int]] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for r in sorted(rs, key=lambda r: (-cost.get(r, 1.0), r)):
+        k = min(range(n), key=lambda i: (load[i], i))
+        groups[k].append(r)
+        load[k] += cost.get(r, 1.0)
+    return sorted(tuple(sorted(g)) for g in groups if g)
 
 
 def check_dict(rep: CheckReport) -> dict:
@@ -161,7 +184,7 @@ def replay_split(args, rp):
                      and t.split("/")[2].isdigit()})
     if args.robot:
         robots = [r for r in robots if r in set(args.robot)] or list(args.robot)
-    groups = robot_groups(robots, args.jobs) or [tuple(args.robot or ())]
+    groups = robot_groups(robots, args.jobs, {r: robot_cost(counts, r) for r in robots}) or [tuple(args.robot or ())]
     parts = run_tasks([_task(args, rp.path, g, name=args.log) for g in groups], jobs=args.jobs)
     res = merge(parts)
     if res.error:
