@@ -31,7 +31,7 @@ def test_quick_bench_writes_every_key_with_its_verdict(tmp_path):
         assert k in res, k
     for k in ("replay_ticks_per_s", "replay_warm_ticks_per_s", "render_rrd_s", "render_mp4_fps",
               "sim_realtime_factor", "replay_peak_rss_mb_10min", "replay_peak_rss_mb_60min",
-              "replay_ticks_per_s_match10", "goalie_only_speedup_match10"):
+              "replay_ticks_per_s_match10", "goalie_only_speedup_match10", "jobs2_speedup_match10"):
         assert isinstance(res[k], (int, float)) and res[k] > 0, (k, res[k])
     assert res["machine"]["cores"] >= 1 and res["machine"]["python"].count(".") == 2
     assert res["machine"]["kernels_compiled"] is True and res["machine"]["numba"].count(".") >= 1

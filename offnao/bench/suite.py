@@ -72,6 +72,9 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     out["jobs2_speedup"] = round(cold.wall_s / jobs.wall_s, 2)
     notes["jobs2_speedup"] = ("wall time of one process over --jobs 2 (the log's robots on 2 processes), "
                               "same log, end to end")
+    jobs10 = timing.offnao("replay", c.match10, "--jobs", 2, "--json")
+    out["jobs2_speedup_match10"] = round(all10.wall_s / jobs10.wall_s, 2)
+    notes["jobs2_speedup_match10"] = "as jobs2_speedup, on match10 (5 robots, 10 minutes: start-up weighs less)"
 
 
 def _in_process_figures(c, out: dict, notes: dict) -> None:
