@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import platform
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -68,10 +69,16 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     out["replay_ticks_per_s_match10"] = round(_ticks(all10) / all10.wall_s, 1)
     out["goalie_only_speedup_match10"] = round(all10.wall_s / goalie10.wall_s, 2)
     notes["goalie_only_speedup_match10"] = "as goalie_only_speedup, on match10 (5 robots)"
-    jobs = timing.offnao("replay", c.match2, "--jobs", 2, "--json")
-    out["jobs2_speedup"] = round(cold.wall_s / jobs.wall_s, 2)
+    # a 3-second run varies by up to 30 % from one run to the next on a shared 2-core VM (one
+    # run of --jobs 2 measured 1.01 x, five more 1.30-1.34 x): the median of three of each
+    singles, jobs = [cold.wall_s, warm.wall_s], []
+    for _ in range(3):
+        jobs.append(timing.offnao("replay", c.match2, "--jobs", 2, "--json").wall_s)
+        if len(singles) < 3:
+            singles.append(timing.offnao("replay", c.match2, "--json").wall_s)
+    out["jobs2_speedup"] = round(statistics.median(singles) / statistics.median(jobs), 2)
     notes["jobs2_speedup"] = ("wall time of one process over --jobs 2 (the log's robots on 2 processes), "
-                              "same log, end to end")
+                              "same log, end to end, the median of 3 runs each")
     jobs10 = timing.offnao("replay", c.match10, "--jobs", 2, "--json")
     out["jobs2_speedup_match10"] = round(all10.wall_s / jobs10.wall_s, 2)
     notes["jobs2_speedup_match10"] = "as jobs2_speedup, on match10 (5 robots, 10 minutes: start-up weighs less)"
