@@ -133,7 +133,10 @@ def replayer_from_args(args) -> Replayer:
     cfg = load_config(args.preset, args.config, args.overrides, log_field=log_field(path))
     robots = getattr(args, "robot", None)
     robots = set(robots) if isinstance(robots, list) else None  # `step --robot N` replays all
-    return open_replay(path, cfg, robots=robots, team=getattr(args, "team", "logged"))
+    # the other robots' ground truth is only drawn: a replay that draws nothing skips it
+    draws = any(getattr(args, k, None) for k in ("rrd", "video", "spawn", "serve"))
+    return open_replay(path, cfg, robots=robots, team=getattr(args, "team", "logged"),
+                       truth="all" if draws else "own")
 
 
 def log_field(path: str) -> Optional[str]:

@@ -30,6 +30,7 @@ from replay.io.reader import LogMessage, LogReader, PathLike, ReadStats
 from replay.loop.held import HeldWorld
 
 TEAM_MODES = ("logged", "recomputed")
+TRUTH_MODES = ("all", "own")
 _OUT_FIELDS = {"ball": "logged_ball", "team_ball": "logged_team_ball", "behaviour": "logged_decision"}
 
 
@@ -64,18 +65,24 @@ class Replayer:
 
     ``team="logged"`` fuses the team packets as received; ``"recomputed"`` replaces each
     received packet's content by the sender's recomputed packet at its ``sent_ns``.
+    ``truth="own"`` with ``robots`` holds only the selected robots' ground truth (and the
+    ball's): what a replay that draws nothing needs; ``"all"`` (default) every robot's, which
+    the renderers draw with each tick.
     """
 
     def __init__(self, path: PathLike, step: StepFn, config: Any, *,
-                 robots: Optional[set[int]] = None, team: str = "logged",
+                 robots: Optional[set[int]] = None, team: str = "logged", truth: str = "all",
                  checkpoint_every: int = 300) -> None:
         if team not in TEAM_MODES:
             raise ValueError(f"team must be one of {TEAM_MODES}")
+        if truth not in TRUTH_MODES:
+            raise ValueError(f"truth must be one of {TRUTH_MODES}")
         self.path = str(path)
         self.step = step
         self.config = config
         self.robots = robots
         self.team = team
+        self.truth = truth
         self.checkpoint_every = checkpoint_every
         self.checkpoints: list[Checkpoint] = []
         self.warnings = ReplayWarnings()
@@ -202,10 +209,11 @@ class Replayer:
             return info
 
     def _reads(self, topic: str) -> bool:
-        """The reader's channel filter when only some robots are stepped: their topics,
-        every robot's ground truth (drawn with each tick) and the robot-less topics."""
+        """The reader's channel filter when only some robots are stepped: their topics, the
+        robot-less topics, and every robot's ground truth unless ``truth="own"``."""
         info = self._info(topic)
-        return info is None or info.robot is None or info.kind == "truth" or info.robot in self.robots
+        return (info is None or info.robot is None or info.robot in self.robots
+                or (info.kind == "truth" and self.truth == "all"))
 
     def _steps_all(self) -> bool:
         return self.robots is None or self.team == "recomputed"
