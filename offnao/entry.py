@@ -13,4 +13,29 @@ def run() -> None:
     except KeyboardInterrupt:
         print("offnao: interrupted", file=sys.stderr)
         code = 130
-    sys.exit(code)
+    finish(code)
+
+
+def finish(code: int) -> None:
+    """Exit with ``code``, skipping the interpreter's teardown when nothing else runs.
+
+    Tearing down the modules after numba has loaded the kernels (LLVM's objects) took 0.15-0.4
+    s of every command (`python -c "import filters.imm"`: 1.11-1.40 s against 0.90-1.00 s with
+    the exit handlers run and os._exit, docs/performance.md, "Fourth pass"). The exit handlers
+    (atexit, weakref finalizers: temporary directories) still run and the standard streams are
+    flushed; every output file is closed and renamed before a command returns. With a
+    non-daemon thread alive the normal exit runs instead, which waits for it."""
+    import threading
+    main = threading.main_thread()
+    if any(t is not main and t.is_alive() and not t.daemon for t in threading.enumerate()):
+        sys.exit(code)
+    import atexit
+    import os
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):       # a closed pipe or stream: nothing more to say
+            pass
+    os._exit(code if isinstance(code, int) else 1)
