@@ -23,11 +23,14 @@ def finish(code: int) -> None:
     s of every command (`python -c "import filters.imm"`: 1.11-1.40 s against 0.90-1.00 s with
     the exit handlers run and os._exit, docs/performance.md, "Fourth pass"). The exit handlers
     (atexit, weakref finalizers: temporary directories) still run and the standard streams are
-    flushed; every output file is closed and renamed before a command returns. With a
-    non-daemon thread alive the normal exit runs instead, which waits for it."""
+    flushed; every output file is closed and renamed before a command returns. The normal
+    exit runs instead with a non-daemon thread alive (it waits for it) or under a profiler or
+    tracer (``python -m cProfile -o OUT -m offnao ...`` writes OUT after the command returns;
+    coverage)."""
     import threading
     main = threading.main_thread()
-    if any(t is not main and t.is_alive() and not t.daemon for t in threading.enumerate()):
+    if (sys.getprofile() is not None or sys.gettrace() is not None
+            or any(t is not main and t.is_alive() and not t.daemon for t in threading.enumerate())):
         sys.exit(code)
     import atexit
     import os

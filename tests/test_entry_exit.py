@@ -64,3 +64,14 @@ def test_the_console_script_keeps_its_exit_code_and_one_line():
     p = subprocess.run([sys.executable, "-m", "offnao", "replay", "/nonexistent/x.mcap"], capture_output=True,
                        text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "cannot open" in p.stderr
+
+
+def test_a_profiler_still_writes_its_profile(tmp_path):
+    """`python -m cProfile -o OUT -m offnao ...` (how docs/performance.md profiles) writes OUT,
+    which it does after the command returns: under a profiler the normal exit runs."""
+    out = tmp_path / "p.prof"
+    p = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(out), "-m", "offnao", "--help"],
+                       capture_output=True, text=True, timeout=120, env=ENV)
+    assert p.returncode == 0 and "usage" in p.stdout
+    import pstats
+    assert pstats.Stats(str(out)).total_calls > 1000
