@@ -52,34 +52,36 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     from offnao.bench import timing
     cold = timing.offnao("replay", c.match2, "--json")
     warm = timing.offnao("replay", c.match2, "--json")
-    goalie = timing.offnao("replay", c.match2, "--robot", 1, "--json")
     n = _ticks(cold)
     out["replay_ticks"] = n
     out["replay_ticks_per_s"] = round(n / cold.wall_s, 1)
     out["replay_warm_ticks_per_s"] = round(_ticks(warm) / warm.wall_s, 1)
-    notes["replay_warm_ticks_per_s"] = ("the second run of the same command (no decoded-input cache yet: "
+    notes["replay_warm_ticks_per_s"] = ("the second run of the same command (no decoded-input cache: "
                                         "only the operating system's file cache is warm)")
-    out["replay_goalie_only_ticks_per_s"] = round(_ticks(goalie) / goalie.wall_s, 1)
-    out["goalie_only_speedup"] = round(cold.wall_s / goalie.wall_s, 2)
-    notes["goalie_only_speedup"] = "wall time of all robots over wall time of --robot 1, same log"
-    # the same on the 10-minute 5-robot match: process start and imports weigh less, and the
-    # goalie is one robot of five rather than of three
-    all10 = timing.offnao("replay", c.match10, "--json")
-    goalie10 = timing.offnao("replay", c.match10, "--robot", 1, "--json")
-    out["replay_ticks_per_s_match10"] = round(_ticks(all10) / all10.wall_s, 1)
-    out["goalie_only_speedup_match10"] = round(all10.wall_s / goalie10.wall_s, 2)
-    notes["goalie_only_speedup_match10"] = "as goalie_only_speedup, on match10 (5 robots)"
-    # a 3-second run varies by up to 30 % from one run to the next on a shared 2-core VM (one
-    # run of --jobs 2 measured 1.01 x, five more 1.30-1.34 x): the median of three of each
-    singles, jobs = [cold.wall_s, warm.wall_s], []
+    # The ratios compare medians of 3 runs, interleaved: a 3-second run varies by up to 50 % from
+    # one run to the next on a shared 2-core VM (one run of --jobs 2 measured 1.01 x where five
+    # more gave 1.30-1.34 x; one cold run 5.2 s where the next took 4.0 s).
+    singles, goalie, jobs = [cold.wall_s, warm.wall_s], [], []
     for _ in range(3):
+        goalie.append(timing.offnao("replay", c.match2, "--robot", 1, "--json"))
         jobs.append(timing.offnao("replay", c.match2, "--jobs", 2, "--json").wall_s)
         if len(singles) < 3:
             singles.append(timing.offnao("replay", c.match2, "--json").wall_s)
-    out["jobs2_speedup"] = round(statistics.median(singles) / statistics.median(jobs), 2)
+    one, goalie_s = statistics.median(singles), statistics.median(g.wall_s for g in goalie)
+    out["replay_goalie_only_ticks_per_s"] = round(_ticks(goalie[0]) / goalie_s, 1)
+    out["goalie_only_speedup"] = round(one / goalie_s, 2)
+    notes["goalie_only_speedup"] = "wall time of all robots over wall time of --robot 1, same log, medians of 3"
+    out["jobs2_speedup"] = round(one / statistics.median(jobs), 2)
     notes["jobs2_speedup"] = ("wall time of one process over --jobs 2 (the log's robots on 2 processes), "
-                              "same log, end to end, the median of 3 runs each")
+                              "same log, end to end, medians of 3")
+    # the same on the 10-minute 5-robot match (one run each: ~30 s runs vary less): process start
+    # and imports weigh less, and the goalie is one robot of five rather than of three
+    all10 = timing.offnao("replay", c.match10, "--json")
+    goalie10 = timing.offnao("replay", c.match10, "--robot", 1, "--json")
     jobs10 = timing.offnao("replay", c.match10, "--jobs", 2, "--json")
+    out["replay_ticks_per_s_match10"] = round(_ticks(all10) / all10.wall_s, 1)
+    out["goalie_only_speedup_match10"] = round(all10.wall_s / goalie10.wall_s, 2)
+    notes["goalie_only_speedup_match10"] = "as goalie_only_speedup, on match10 (5 robots), one run each"
     out["jobs2_speedup_match10"] = round(all10.wall_s / jobs10.wall_s, 2)
     notes["jobs2_speedup_match10"] = "as jobs2_speedup, on match10 (5 robots, 10 minutes: start-up weighs less)"
 
