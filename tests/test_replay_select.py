@@ -42,17 +42,22 @@ def three_robots(tmp_path_factory):
 
 
 class _Counting(LogReader):
+    """A reader that notes the robots whose (non-truth) messages it yields, and the truth
+    topics."""
     made: list["_Counting"] = []
 
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
         self.robots_read: set = set()
+        self.truth_topics: set = set()
         _Counting.made.append(self)
 
     def __iter__(self):
         for msg in super().__iter__():
             if tp.parse(msg.topic).kind != "truth":
                 self.robots_read.add(msg.robot)
+            else:
+                self.truth_topics.add(msg.topic)
             yield msg
 
 
@@ -93,38 +98,23 @@ def test_reader_select_drops_channels_and_still_sees_their_topics(three_robots, 
     assert {"/robot/1/odometry", "/robot/3/odometry", "/game"} <= reader.topics_seen
 
 
-class _Truths(LogReader):
-    made: list["_Truths"] = []
-
-    def __init__(self, *a, **kw):
-        super().__init__(*a, **kw)
-        self.truth_topics: set = set()
-        _Truths.made.append(self)
-
-    def __iter__(self):
-        for msg in super().__iter__():
-            if tp.parse(msg.topic).kind == "truth":
-                self.truth_topics.add(msg.topic)
-            yield msg
-
-
 def test_truth_own_reads_only_the_selected_robots_truth(three_robots, monkeypatch):
     """A replay that draws nothing needs only its robots' ground truth (the summary's error
     against truth is in the robot's own true frame): the same results, the others' truth not
     read."""
-    monkeypatch.setattr(replayer_mod, "LogReader", _Truths)
-    _Truths.made = []
+    monkeypatch.setattr(replayer_mod, "LogReader", _Counting)
+    _Counting.made = []
     full = list(Replayer(three_robots, robots={2}))
-    assert _Truths.made[-1].truth_topics == {tp.TRUTH_BALL, *(tp.truth_robot_topic(n) for n in (1, 2, 3))}
+    assert _Counting.made[-1].truth_topics == {tp.TRUTH_BALL, *(tp.truth_robot_topic(n) for n in (1, 2, 3))}
     own = list(Replayer(three_robots, robots={2}, truth="own"))
-    assert _Truths.made[-1].truth_topics == {tp.TRUTH_BALL, tp.truth_robot_topic(2)}
+    assert _Counting.made[-1].truth_topics == {tp.TRUTH_BALL, tp.truth_robot_topic(2)}
     assert len(own) == len(full) == 60
     for a, b in zip(own, full):
         assert set(a.truth_robots) == {2} and a.truth_robots[2] == b.truth_robots[2]
         assert (a.tick, a.outputs, a.truth_ball) == (b.tick, b.outputs, b.truth_ball)
     # without a robot selection every robot is replayed, and so every truth is read
     list(Replayer(three_robots, truth="own"))
-    assert len(_Truths.made[-1].truth_topics) == 4
+    assert len(_Counting.made[-1].truth_topics) == 4
     with pytest.raises(ValueError, match="truth must be one of"):
         Replayer(three_robots, truth="some")
 
