@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 
 from offnao.sinks import shapes as draw
+from offnao.sinks.canvas import CAPTION_PX, FieldCanvas
 from offnao.sinks.rerun.columns import RobotColumns
 from offnao.sinks.rerun.rrd import write_rrd
-from offnao.sinks.video import CAPTION_PX, FieldCanvas, draw_robot, write_mp4
+from offnao.sinks.video import draw_robot, write_mp4
 from replay.core.field import SPL2011
 
 import synthetic
