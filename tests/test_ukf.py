@@ -241,7 +241,7 @@ def test_the_non_finite_warning_names_the_line_that_called_update():
     (here, this test), not at filters/ukf.py nor further up. Kills UnscentedKalmanFilter.update 34
     in a plain run; under `make mutate` the caller of every mutated method is mutmut's
     trampoline, so the line cannot be checked there (docs/testing.md)."""
-    if os.environ.get("MUTANT_UNDER_TEST"):
+    if "MUTANT_UNDER_TEST" in os.environ:       # set ("" for its clean run) whenever mutmut runs the tests
         pytest.skip("under mutmut the warning's calling frame is mutmut's trampoline")
     f = UnscentedKalmanFilter(2, 1, lambda s, dt: s, lambda s: s[:, :1], batched=True)
     with warnings.catch_warnings(record=True) as w:
