@@ -82,7 +82,7 @@ class FieldCanvas:
         return img
 
 
-def pt(p) -> tuple[int, int]:
+def cv_point(p) -> tuple[int, int]:
     """A pixel array row as an OpenCV point."""
     return int(p[0]), int(p[1])
 

@@ -22,8 +22,7 @@ import cv2
 import numpy as np
 
 from offnao.sinks import shapes as draw
-from offnao.sinks.canvas import CAPTION_PX, FieldCanvas, RobotPixels, robot_pixels
-from offnao.sinks.canvas import pt as _pt
+from offnao.sinks.canvas import CAPTION_PX, FieldCanvas, RobotPixels, cv_point, robot_pixels
 from offnao.sinks.rerun.columns import RobotArrays, RobotColumns
 from replay.core.field import SPL2011, FieldGeometry
 from replay.io.atomic import AtomicPath
@@ -64,16 +63,16 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1,
     rgb = draw.robot_colour(a.robot)
     colour = draw.bgr(rgb)
     if a.has_pose[i]:
-        c = _pt(p.pose[i])
+        c = cv_point(p.pose[i])
         _outline(img, p.pose_cov[i], bool(p.pose_faint[i]), rgb, 1)
         cv2.circle(img, c, cv.mm(100, 3), colour, -1, aa)
-        cv2.line(img, c, _pt(p.heading[i]), colour, 2, aa)
+        cv2.line(img, c, cv_point(p.heading[i]), colour, 2, aa)
         cv2.putText(img, str(a.robot), (c[0] + 8, c[1] - 8), FONT, 0.45, (255, 255, 255), 1, aa)
     if a.seen[i]:
-        cv2.circle(img, _pt(p.vision[i]), 3, draw.bgr(draw.VISION), -1, aa)
+        cv2.circle(img, cv_point(p.vision[i]), 3, draw.bgr(draw.VISION), -1, aa)
     if p.team_ok[i]:
         _outline(img, p.team_var[i], bool(p.team_faint[i]), draw.TEAM, 1)
-        cv2.circle(img, _pt(p.team[i]), 4, draw.bgr(draw.TEAM), -1, aa)
+        cv2.circle(img, cv_point(p.team[i]), 4, draw.bgr(draw.TEAM), -1, aa)
     if a.ball_valid[i]:
         for m in p.modes:
             if not m.finite[i]:
@@ -84,18 +83,18 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1,
             thick = 2 if on else 1
             if m.outline_ok[i]:
                 _outline(img, m.outline[i], bool(m.faint[i]), rgb_mode, thick)
-            c = _pt(m.point[i])
+            c = cv_point(m.point[i])
             if m.name == "moving" and p.velocity_ok[i]:
-                cv2.arrowedLine(img, c, _pt(p.velocity[i]), col, thick, aa, tipLength=0.15)
+                cv2.arrowedLine(img, c, cv_point(p.velocity[i]), col, thick, aa, tipLength=0.15)
             cv2.circle(img, c, 6 if on else 4, col, -1, aa)
     if a.has_decision[i] and a.has_pose[i]:
         for seg in p.dive[i]:
-            cv2.line(img, _pt(seg[0]), _pt(seg[1]), draw.bgr(draw.DIVE), 2, aa)
+            cv2.line(img, cv_point(seg[0]), cv_point(seg[1]), draw.bgr(draw.DIVE), 2, aa)
         sq = p.squat[i]
-        cv2.line(img, _pt(sq[0]), _pt(sq[1]), draw.bgr(draw.SQUAT), 3, aa)
+        cv2.line(img, cv_point(sq[0]), cv_point(sq[1]), draw.bgr(draw.SQUAT), 3, aa)
         if p.hit[i]:
-            ip = _pt(p.intercept[i])
-            cv2.line(img, _pt(p.estimate[i]), ip, draw.bgr(draw.INTERCEPT), 1, aa)
+            ip = cv_point(p.intercept[i])
+            cv2.line(img, cv_point(p.estimate[i]), ip, draw.bgr(draw.INTERCEPT), 1, aa)
             cv2.circle(img, ip, 6, draw.bgr(draw.INTERCEPT), -1, aa)
 
 

@@ -55,8 +55,8 @@ def _u32(c, a: int = 255) -> int:
     return draw.rgba32(c, a)
 
 
-# a true robot's colour by whether it is an opponent (TruthRobot.team == 1)
-_TRUTH_COLOURS = {False: _u32(draw.TRUTH_ROBOT), True: _u32(draw.TRUTH_OPPONENT)}
+# the true robots' colours (shapes.truth_robot_colour), packed once
+_TRUTH_U32 = {c: _u32(c) for c in (draw.TRUTH_ROBOT, draw.TRUTH_OPPONENT)}
 
 
 class RerunSink:
@@ -153,7 +153,7 @@ class RerunSink:
                 rob += (v.x_mm, v.y_mm, v.theta_rad)
                 opp = getattr(v, "team", None) == 1
                 lab.append(f"{'opp ' if opp else ''}{k}" + (f" {v.stance}" if v.stance else ""))
-                col.append(_TRUTH_COLOURS[opp])
+                col.append(_TRUTH_U32[draw.truth_robot_colour(v)])
         self._pending += 1
         if self._pending >= self.flush_every:
             self.flush()
