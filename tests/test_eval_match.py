@@ -20,7 +20,7 @@ NAN = math.nan
 # a valid still estimate exactly on it, no detection, no filterpy output
 DEFAULTS = {"t": 0.0, "tx": 1000.0, "ty": 0.0, "tv": 0.0, "valid": 1.0, "moving": 0.0, "ex": 1000.0, "ey": 0.0,
             "evx": 0.0, "evy": 0.0, "mvx": 0.0, "mvy": 0.0, "zx": NAN, "zy": NAN, "fss": 0.0, "fx": NAN, "fy": NAN,
-            "p": NAN}
+            "p": NAN, "fvx": 0.0, "fvy": 0.0}
 
 
 def _rows(ticks: list[dict], dt: float = 1 / 30) -> dict[str, np.ndarray]:
@@ -261,6 +261,29 @@ def test_targets_need_a_raw_reference():
     assert all(got[k] for k in TARGET_KEYS - {"slow_rmse", "slow_p99"})
 
 
+def test_recall_split_by_situation_over_two_robots():
+    """Only seen, valid ticks faster than 300 mm/s are counted, each under its situation; the
+    counts of both robots add up and the missed are the ticks not called moving."""
+    z = {"zx": 1000.0, "zy": 0.0}
+
+    def tk(v, moving, seen=True, valid=True):
+        return {"tv": abs(v), "fvx": v, "moving": float(moving), "valid": float(valid), **(z if seen else {})}
+
+    # robot 1: still for 2 ticks, then kicked: ticks 2..4 are within 0.5 s of the still ticks
+    kicked = [tk(0.0, 0), tk(0.0, 0), tk(1000.0, 0), tk(1000.0, 1), tk(1000.0, 1, seen=False)]
+    # then unseen for 17 ticks (0.57 s since tick 3) and seen again (one tick not > 300, one invalid)
+    kicked += [tk(1000.0, 1, seen=False)] * 16 + [tk(1000.0, 1), tk(900.0, 0), tk(300.0, 0), tk(1000.0, 0, valid=False)]
+    # robot 2: a roll, then a bounce straight back: deflected
+    bounced = [tk(800.0, 1)] * 3 + [tk(-800.0, 0), tk(-800.0, 1)]
+    d = combine([_per_robot(_rows(kicked)), _per_robot(_rows(bounced))])["recall_by_situation"]
+    assert d["kick"] == {"ticks": 2, "moving": 1, "missed": 1, "recall_pct": 50.0}
+    # robot 1's 1000 (moving) and 900 (not) at ticks 21-22, 0.67 s after the last still tick:
+    # re-acquired, not a kick
+    assert d["reacquired"] == {"ticks": 2, "moving": 1, "missed": 1, "recall_pct": 50.0}
+    assert d["deflected"] == {"ticks": 2, "moving": 1, "missed": 1, "recall_pct": 50.0}
+    assert d["smooth"] == {"ticks": 3, "moving": 3, "missed": 0, "recall_pct": 100.0}   # robot 2's first rolls
+
+
 def test_cli_match_json(capsys):
     """One small match through the CLI: one JSON object, the three presets on the same ticks,
     the raw and filterpy references, finite positive errors in every class."""
@@ -286,6 +309,11 @@ def test_cli_match_json(capsys):
         assert 0 <= p["accuracy_pct"] <= 100 and 0 <= p["recall_pct"] <= 100, name
         assert p["mode_ticks"] > 0 and p["kicks"]["seen"] > 0 and p["still_v"]["samples"] > 0, name
         assert set(p["targets"]) == TARGET_KEYS, name
+        by = p["recall_by_situation"]
+        assert list(by) == ["kick", "reacquired", "deflected", "smooth"], name
+        # the split covers exactly the ticks of the recall
+        seen_fast = sum(s["ticks"] for s in by.values())
+        assert seen_fast > 0 and p["recall_pct"] == round(100.0 * sum(s["moving"] for s in by.values()) / seen_fast, 2)
     assert d["targets"] == {"rmse_ratio": 0.8, "still_rmse_ratio": 0.5, "accuracy_pct": 97.0, "recall_pct": 90.0,
                             "kick_median_ms": 100.0, "still_v_p95": 60.0}
 

@@ -15,7 +15,8 @@ Definitions (docs/eval.md, "match"):
   speed > 100 mm/s, ticks with a true speed within 50 mm/s of that line excluded; **moving
   recall**: the share of those ticks with a true speed > 300 mm/s called moving. Both are also
   given over every tick (``*_all_ticks_pct``), where a ball kicked while a robot does not see
-  it cannot be known to move.
+  it cannot be known to move. The recall is also split by the situation the ball was in
+  (``recall_by_situation``: after a kick, re-acquired, deflected, smooth; offnao/eval/situations.py).
 * **kick detection delay**: for each kick (the true speed rises above 300 mm/s after at least
   0.5 s under 50 mm/s) that the robot sees within 100 ms after it, the time until its estimate
   says moving (missed if not within 1 s); median and p90.
@@ -35,6 +36,7 @@ from filters.config import FilterConfig
 from offnao.eval.filter_accuracy import FilterpyPeer
 from offnao.eval.runner import EvalOptions, trial_seed, unit_log
 from offnao.eval.series import percentile
+from offnao.eval.situations import SITUATIONS, situations
 from offnao.inspect.truth import truth_ball_rel
 from offnao.pipeline import open_replay
 from offnao.pipeline.simulate import simulate
@@ -68,7 +70,7 @@ def _collect(path: str, cfg, peer_cfg: FilterConfig, filterpy: bool) -> dict[int
             continue
         r = rows.setdefault(res.robot, {k: [] for k in (
             "t", "tx", "ty", "tv", "valid", "moving", "ex", "ey", "evx", "evy", "mvx", "mvy", "zx", "zy", "fss",
-            "fx", "fy", "p")})
+            "fx", "fy", "p", "fvx", "fvy")})
         b, tick = res.outputs.ball, res.tick
         obs = observation(tick.vision, 0.0, raw_cfg) if tick.vision.seen else None
         tx, ty, tvx, tvy = truth
@@ -76,6 +78,8 @@ def _collect(path: str, cfg, peer_cfg: FilterConfig, filterpy: bool) -> dict[int
         r["tx"].append(tx)
         r["ty"].append(ty)
         r["tv"].append(math.hypot(tvx, tvy))
+        r["fvx"].append(res.truth_ball.vx_mm_s)
+        r["fvy"].append(res.truth_ball.vy_mm_s)
         r["valid"].append(b.valid)
         r["moving"].append(b.mode == "moving")
         r["ex"].append(b.x_mm)
@@ -130,6 +134,10 @@ def _per_robot(r: dict[str, np.ndarray]) -> dict[str, Any]:
                    "seen_ticks": int((clear & seen).sum()),
                    "seen_correct": int((clear & seen & (moving == truth_moving)).sum()),
                    "seen_fast": int((fast & seen).sum()), "seen_fast_moving": int((fast & seen & moving).sum())}
+    label = situations(r["t"], r["tv"], r["fvx"], r["fvy"], seen)[fast & seen]
+    called = moving[fast & seen]
+    out["situations"] = {name: [int((label == k).sum()), int(((label == k) & called).sum())]
+                         for k, name in enumerate(SITUATIONS)}
     still = _still_run(r["tv"])
     prev_still = np.concatenate(([False], still[:-1]))
     onsets = np.flatnonzero((r["tv"] > RECALL_SPEED) & prev_still)
@@ -176,7 +184,11 @@ def combine(parts: list[dict]) -> dict[str, Any]:
     mode = {"ticks": 0, "correct": 0, "fast": 0, "fast_moving": 0, "seen_ticks": 0, "seen_correct": 0,
             "seen_fast": 0, "seen_fast_moving": 0}
     delays, missed, unseen, v_out, v_mov = [], 0, 0, [], []
+    sit = {name: [0, 0] for name in SITUATIONS}
     for p in parts:
+        for name, (n, m) in p["situations"].items():
+            sit[name][0] += n
+            sit[name][1] += m
         for c in CLASSES:
             for k in errs[c]:
                 errs[c][k] += p["errors"][c][k]
@@ -196,6 +208,8 @@ def combine(parts: list[dict]) -> dict[str, Any]:
             "recall_pct": _pct(mode["seen_fast_moving"], mode["seen_fast"]),
             "accuracy_all_ticks_pct": _pct(mode["correct"], mode["ticks"]),
             "recall_all_ticks_pct": _pct(mode["fast_moving"], mode["fast"]), "mode_ticks": mode["seen_ticks"],
+            "recall_by_situation": {name: {"ticks": n, "moving": m, "missed": n - m, "recall_pct": _pct(m, n)}
+                                    for name, (n, m) in sit.items()},
             "kicks": {"seen": len(delays) + missed, "unseen": unseen, "missed": missed,
                       "median_ms": percentile(delays, 50), "p90_ms": percentile(delays, 90)},
             "still_v": {"samples": len(v_out), "output_p95": percentile(v_out, 95), "moving_mode_p95": percentile(v_mov, 95)}}
@@ -256,6 +270,13 @@ def match_table(d: dict) -> str:
         lines.append(f"{name:<10}{fmt(p['accuracy_pct']):>11}{fmt(p['accuracy_all_ticks_pct']):>8}{fmt(p['recall_pct']):>10}"
                      f"{fmt(k['median_ms'], '.0f'):>9}{fmt(k['p90_ms'], '.0f'):>6}{k['missed']:>5}/{k['seen']:<3}"
                      f"{fmt(v['output_p95']):>14}{fmt(v['moving_mode_p95']):>15}")
+    lines.append("moving recall (seen, > 300 mm/s) by situation, % of ticks (missed): "
+                 + ", ".join(SITUATIONS))
+    for name, p in d["presets"].items():
+        by = p["recall_by_situation"]
+        lines.append(f"{name:<10}" + "  ".join(
+            f"{s} {'-' if by[s]['recall_pct'] is None else format(by[s]['recall_pct'], '.1f')} "
+            f"of {by[s]['ticks']} ({by[s]['missed']})" for s in SITUATIONS))
     for name, p in d["presets"].items():
         miss = [k for k, ok in p["targets"].items() if not ok]
         lines.append(f"{name}: targets met {sum(p['targets'].values())}/{len(p['targets'])}"
