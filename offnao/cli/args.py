@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Optional
 from offnao.errors import warn
 from offnao.pipeline import load_config, open_replay
 from replay.core.field import FIELDS
-from replay.io.bag.source import bag_kind
+from replay.io.formats import bag_kind
 from replay.io.reader import read_metadata
 from replay.loop.replayer import Replayer
 

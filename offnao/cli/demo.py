@@ -14,7 +14,6 @@ from pathlib import Path
 
 from offnao.cli.args import seed
 from offnao.pipeline import open_replay, preset
-from replay.io.annotate import AnnotatedWriter
 from replay.io.reader import read_metadata
 
 PENALTY_SHOTS = 5
@@ -24,6 +23,7 @@ MATCH_MINUTES = 0.5
 def _replay(log: Path, out: Path, stem: str, video: bool) -> dict:
     from offnao.inspect.replay_pass import replay_pass
     from offnao.sinks.rerun.rrd import write_rrd
+    from replay.io.annotate import AnnotatedWriter  # the writer only when writing (start-up)
     rp = open_replay(log, preset())
     ann = AnnotatedWriter(out / f"{stem}.annotated.mcap", replayed_from=log.name, source_log=log)
     done = replay_pass(rp, label=f"replay {stem}", annotated=ann, keep=True)

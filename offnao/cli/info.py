@@ -15,7 +15,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from replay.io.bag.source import bag_kind
+    from replay.io.formats import bag_kind
     if bag_kind(args.log) is not None:
         from offnao.inspect.bag_info import bag_info, format_bag_info
         d, text = bag_info(args.log), None

@@ -12,7 +12,6 @@ from offnao.cli.args import bag_args, config_args, port, positive_int, replayer_
 from offnao.cli.season import check_dict, diff_line, replay_split, run_season, run_starts
 from offnao.errors import UserError, printable, warn
 from offnao.inspect.replay_pass import replay_pass
-from replay.io.annotate import AnnotatedWriter
 from replay.loop.compare import DIFF_AGAINST
 
 
@@ -104,8 +103,10 @@ def run(args) -> int:
         return run_season(args)
     _check_outputs(args)
     rp = replayer_from_args(args)
-    annotated = (AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
-                 if args.mcap else None)
+    annotated = None
+    if args.mcap:                       # imported only to write: mcap's writer is ~0.05 s of start-up
+        from replay.io.annotate import AnnotatedWriter
+        annotated = AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
     try:
         status, out, lines = _replay(args, rp, annotated)
     except BaseException:

@@ -5,12 +5,14 @@ Shared by ``offnao replay`` and ``offnao demo``."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from offnao.inspect.summary import ReplaySummary, progress
-from replay.io.annotate import AnnotatedWriter
 from replay.loop.compare import CheckReport, check, decision_diffs
 from replay.loop.replayer import Replayer
+
+if TYPE_CHECKING:                   # the writer is imported only by a caller that writes (start-up)
+    from replay.io.annotate import AnnotatedWriter
 
 
 @dataclass

@@ -33,10 +33,7 @@ from replay.core import records as r
 from replay.core import topics as tp
 from replay.core.errors import LogError
 from replay.io import fastmcap
-from replay.io.writer import PathLike
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
+from replay.io.formats import MCAP_MAGIC, PathLike
 
 # ------------------------------------------------------------------ reading
 

@@ -4,7 +4,6 @@ with their JSON Schemas (docs/log-format.md)."""
 from __future__ import annotations
 
 import math
-import os
 from typing import IO, Optional, Union
 
 import msgspec
@@ -13,9 +12,7 @@ from mcap.writer import CompressionType, Writer
 from replay.core import records as r
 from replay.core.schemas import schema_bytes
 from replay.io.atomic import AtomicPath
-
-PathLike = Union[str, os.PathLike]
-
+from replay.io.formats import PathLike
 
 
 class LogWriter:

@@ -54,8 +54,8 @@ from replay.core import topics as tp
 from replay.core.errors import ConfigError, LogError
 from replay.io.bag.convert import PENALTIES, PHASES, STATES
 from replay.io.bag.profile import Profile, load_profile
-from replay.io.bag.source import bag_kind
 from replay.io.bag.types import base_typestore
+from replay.io.formats import bag_kind
 from replay.io.reader import LogReader, read_metadata
 
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}

@@ -22,55 +22,7 @@ from rosbags.rosbag2 import Reader
 
 from replay.core.errors import LogError
 from replay.io.bag.types import typestore_for
-
-SQLITE_MAGIC = b"SQLite format 3\x00"
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
-def _head(path: Path, n: int = 16) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read(n)
-    except OSError:
-        return b""
-
-
-def _mcap_is_ros2(path: Path) -> bool:
-    """A rosbag2 MCAP: header profile "ros2", or CDR messages / ros2msg schemas."""
-    from mcap.stream_reader import StreamReader
-    try:
-        with open(path, "rb") as f:
-            for rec in StreamReader(f, skip_magic=False).records:
-                name = type(rec).__name__
-                if name == "Header":
-                    if rec.profile == "ros2":
-                        return True
-                elif name == "Schema":
-                    if rec.encoding in ("ros2msg", "ros2idl"):
-                        return True
-                elif name == "Channel":
-                    return rec.message_encoding == "cdr"
-                elif name in ("Message", "Chunk", "Footer"):
-                    return False
-    except Exception:  # noqa: BLE001 - not readable as MCAP: the offnao reader says why
-        return False
-    return False
-
-
-def bag_kind(path: str | os.PathLike) -> Optional[str]:
-    """'directory', 'sqlite3' or 'mcap' for a ROS 2 bag; None for anything else (an offnao
-    log, another MCAP, a file that is neither)."""
-    p = Path(path)
-    if p.is_dir():
-        if (p / "metadata.yaml").exists() or any(p.glob("*.db3")) or any(p.glob("*.mcap")):
-            return "directory"
-        return None
-    head = _head(p)
-    if head.startswith(SQLITE_MAGIC):
-        return "sqlite3"
-    if head.startswith(MCAP_MAGIC) and _mcap_is_ros2(p):
-        return "mcap"
-    return None
+from replay.io.formats import MCAP_MAGIC, SQLITE_MAGIC, bag_kind, head_bytes
 
 
 @dataclass
@@ -197,7 +149,7 @@ class BagSource:
             return rd
         except Exception as e:  # noqa: BLE001
             err = first_error or e
-        head = _head(path)
+        head = head_bytes(path)
         if head.startswith(SQLITE_MAGIC):
             rd = self._recover_sqlite(path)
         elif head.startswith(MCAP_MAGIC):
@@ -237,7 +189,7 @@ class BagSource:
 
     def _check_sqlite_size(self, path: Path) -> None:
         """A .db3 shorter than its header's page count lost its end (rosbags may not notice)."""
-        head = _head(path, 100)
+        head = head_bytes(path, 100)
         if not head.startswith(SQLITE_MAGIC) or len(head) < 100:
             return
         page = int.from_bytes(head[16:18], "big")
@@ -255,7 +207,7 @@ class BagSource:
         copied into a fresh database with the same tables: the recovered bag."""
         import sqlite3
         import tempfile
-        head = _head(path, 100)
+        head = head_bytes(path, 100)
         if len(head) < 100:
             return None
         page = int.from_bytes(head[16:18], "big")
