@@ -36,14 +36,14 @@ from filters.config import FilterConfig
 from offnao.eval.filter_accuracy import FilterpyPeer
 from offnao.eval.runner import EvalOptions, trial_seed, unit_log
 from offnao.eval.series import percentile
-from offnao.eval.situations import SITUATIONS, situations
+from offnao.eval.situations import SITUATIONS, STILL_MM_S, situations
 from offnao.inspect.truth import truth_ball_rel
 from offnao.pipeline import open_replay
 from offnao.pipeline.simulate import simulate
 
 PRESETS = ("seed", "physical", "imm")
 REFERENCES = ("raw", "filterpy")
-CLASSES = {"still": (0.0, 50.0), "slow": (50.0, 500.0), "fast": (500.0, math.inf)}
+CLASSES = {"still": (0.0, STILL_MM_S), "slow": (STILL_MM_S, 500.0), "fast": (500.0, math.inf)}
 MOVING_LINE = 100.0
 EXCLUDE_BAND = 50.0
 RECALL_SPEED = 300.0
@@ -106,7 +106,7 @@ def _collect(path: str, cfg, peer_cfg: FilterConfig, filterpy: bool) -> dict[int
 
 def _still_run(v: np.ndarray, frames: int = STILL_FRAMES) -> np.ndarray:
     run, n = np.zeros(len(v), dtype=int), 0
-    for i, x in enumerate(v < 50.0):
+    for i, x in enumerate(v < STILL_MM_S):
         n = n + 1 if x else 0
         run[i] = n
     return run >= frames
@@ -134,7 +134,7 @@ def _per_robot(r: dict[str, np.ndarray]) -> dict[str, Any]:
                    "seen_ticks": int((clear & seen).sum()),
                    "seen_correct": int((clear & seen & (moving == truth_moving)).sum()),
                    "seen_fast": int((fast & seen).sum()), "seen_fast_moving": int((fast & seen & moving).sum())}
-    label = situations(r["t"], r["tv"], r["fvx"], r["fvy"], seen)[fast & seen]
+    label = situations(r["t"], r["fvx"], r["fvy"], seen)[fast & seen]
     called = moving[fast & seen]
     out["situations"] = {name: [int((label == k).sum()), int(((label == k) & called).sum())]
                          for k, name in enumerate(SITUATIONS)}

@@ -15,9 +15,9 @@ from __future__ import annotations
 import os
 import secrets
 from pathlib import Path
-from typing import Optional, Union
+from typing import Optional
 
-PathLike = Union[str, os.PathLike]
+from replay.io.formats import PathLike
 
 
 class AtomicPath:

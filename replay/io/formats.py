@@ -1,6 +1,6 @@
 """What kind of file a log is, without loading what reads it: the MCAP and SQLite magics,
 the path type, and ``bag_kind`` (a ROS 2 bag or not). Kept apart from the readers so that
-telling an offnao log from a bag does not import rosbags (~0.1 s of every command's start)."""
+telling an offnao log from a bag does not import rosbags (~0.06 s of every command's start)."""
 
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ def _mcap_is_ros2(path: Path) -> bool:
     return False
 
 
-def bag_kind(path: str | os.PathLike) -> Optional[str]:
+def bag_kind(path: PathLike) -> Optional[str]:
     """'directory', 'sqlite3' or 'mcap' for a ROS 2 bag; None for anything else (an offnao
     log, another MCAP, a file that is neither)."""
     p = Path(path)
