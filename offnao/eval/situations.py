@@ -38,29 +38,27 @@ SPEED_JUMP_MM_S = 150.0
 def _window_any(t_ns: np.ndarray, flag: np.ndarray, window_ns: int) -> np.ndarray:
     """out[i]: flag[j] for some j with t_ns[i] - window_ns <= t_ns[j] <= t_ns[i]."""
     count = np.concatenate(([0], np.cumsum(flag, dtype=np.int64)))
-    start = np.searchsorted(t_ns, t_ns - window_ns, side="left")
-    return count[np.arange(1, len(t_ns) + 1)] - count[start] > 0
+    return count[1:] - count[_window_start(t_ns, window_ns)] > 0
+
+
+def _window_start(t_ns: np.ndarray, window_ns: int) -> np.ndarray:
+    """The first tick of each tick's window."""
+    return np.searchsorted(t_ns, t_ns - window_ns, side="left")
 
 
 def _unseen_ns(t_ns: np.ndarray, seen: np.ndarray) -> np.ndarray:
     """Nanoseconds since the last tick with a detection (0 at a seen tick; from the first
     tick before any detection)."""
-    out = np.zeros(len(t_ns), dtype=np.int64)
-    last = int(t_ns[0]) if len(t_ns) else 0
-    for i in range(len(t_ns)):
-        if seen[i]:
-            last = int(t_ns[i])
-        else:
-            out[i] = int(t_ns[i]) - last
-    return out
+    last_seen = np.maximum.accumulate(np.where(seen, t_ns, t_ns[0]))
+    return np.where(seen, 0, t_ns - last_seen)
 
 
-def _deflected(t_ns: np.ndarray, vx: np.ndarray, vy: np.ndarray, kick: np.ndarray) -> np.ndarray:
-    speed = np.hypot(vx, vy)
+def _deflected(t_ns: np.ndarray, vx: np.ndarray, vy: np.ndarray, speed: np.ndarray,
+               kick: np.ndarray) -> np.ndarray:
     # a jump inside a kick's window is that kick's onset, not a deflection
     jump = np.concatenate(([False], np.diff(speed) > SPEED_JUMP_MM_S)) & ~kick
-    start = np.searchsorted(t_ns, t_ns - DEFLECT_LABEL_NS, side="left")
     out = _window_any(t_ns, jump, DEFLECT_LABEL_NS)
+    start = _window_start(t_ns, DEFLECT_LABEL_NS)
     cos_limit = math.cos(DEFLECT_RAD)
     for i in np.flatnonzero(~out & (speed > DEFLECT_MIN_MM_S)):
         s = slice(start[i], i)
@@ -81,10 +79,11 @@ def situations(t_s: np.ndarray, field_vx_mm_s: np.ndarray, field_vy_mm_s: np.nda
     if n == 0:
         return label
     t_ns = np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
-    speed = np.hypot(field_vx_mm_s, field_vy_mm_s)
+    vx, vy = np.asarray(field_vx_mm_s, dtype=float), np.asarray(field_vy_mm_s, dtype=float)
+    speed = np.hypot(vx, vy)
     kick = _window_any(t_ns, speed < STILL_MM_S, KICK_LABEL_NS)
-    reacq = _window_any(t_ns, _unseen_ns(t_ns, seen) >= UNSEEN_NS, REACQUIRED_LABEL_NS)
-    defl = _deflected(t_ns, np.asarray(field_vx_mm_s, dtype=float), np.asarray(field_vy_mm_s, dtype=float), kick)
+    reacq = _window_any(t_ns, _unseen_ns(t_ns, np.asarray(seen, dtype=bool)) >= UNSEEN_NS, REACQUIRED_LABEL_NS)
+    defl = _deflected(t_ns, vx, vy, speed, kick)
     # first match wins: assign in reverse priority so the earlier labels overwrite
     label[defl] = SITUATIONS.index("deflected")
     label[reacq] = SITUATIONS.index("reacquired")
