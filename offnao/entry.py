@@ -3,10 +3,29 @@ that even a Ctrl-C while Python imports offnao ends with one line, not a traceba
 
 from __future__ import annotations
 
+import gc
 import sys
+
+# The cyclic garbage collector's youngest-generation threshold for a command (ours). At
+# CPython's 700 container allocations it ran ~410 times in a replay of the bench's match2 (11,073
+# ticks, each allocating its records, states and numpy arrays, almost none of them in cycles),
+# each pass walking the young objects, and its full passes walking numba's and LLVM's hundred
+# thousand objects: 10-15 % of the command (docs/performance.md, "Sixth pass"). At 50,000 it
+# runs a few times per replay and the cyclic garbage it may leave waiting is bounded by that
+# count (the peak RSS did not change).
+GC_YOUNG_THRESHOLD = 50_000
+
+
+def tune_gc() -> None:
+    """The collector's thresholds for one offnao command: the youngest generation's raised to
+    GC_YOUNG_THRESHOLD, the older ones as CPython's. Process-wide, so only the console script
+    calls it (a library user's interpreter keeps its own)."""
+    _, older, oldest = gc.get_threshold()
+    gc.set_threshold(GC_YOUNG_THRESHOLD, older, oldest)
 
 
 def run() -> None:
+    tune_gc()
     try:
         from offnao.cli.main import main
         code = main()
