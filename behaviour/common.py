@@ -4,8 +4,9 @@ commands and the stance dwell (§6.3). Pure functions of plain data."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
+
+import msgspec
 
 from behaviour.config import BehaviourConfig
 from behaviour.intercept import Intercept
@@ -21,8 +22,7 @@ NOT_READY = ("fallen", "getup", "dive_left", "dive_right")
 BLOCKS = ("dive_left", "dive_right", "squat")
 
 
-@dataclass(frozen=True, slots=True)
-class GoalieMemory:
+class GoalieMemory(msgspec.Struct, frozen=True):
     """Everything the goalie remembers between ticks. Never mutated; each tick returns a new one."""
 
     state: str = "find_ball"                 # last decision's state

@@ -19,8 +19,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import Any, Optional
+
+from msgspec.structs import replace
 
 from behaviour.common import (
     NOT_READY,

@@ -21,15 +21,15 @@ the POI, the ball distance and a reason fragment.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
+
+import msgspec
 
 from behaviour.config import BehaviourConfig
 from replay.core.geometry import rotate, to_field, to_robot
 
 
-@dataclass(frozen=True, slots=True)
-class Intercept:
+class Intercept(msgspec.Struct, frozen=True):
     action: Optional[str]        # "dive_left", "dive_right", "squat" or None (no block)
     poi_y_mm: Optional[float]    # crossing point: robot y on x = 0 (robot rule), field y on the goal line (field rule)
     distance_mm: float           # robot-relative ball distance
@@ -93,8 +93,7 @@ def intercept_field(cfg: BehaviourConfig, rx: float, ry: float, rtheta: float,
                      "field", cfg.goal_line_x_mm, approach_mm_s=-fvx, side_y_mm=side_y)
 
 
-@dataclass(frozen=True, slots=True)
-class Confirmed:
+class Confirmed(msgspec.Struct, frozen=True):
     fire: Optional[str]        # the block to perform now, or None
     action: Optional[str]      # the candidate being confirmed
     count: int                 # consecutive frames with this candidate (capped at n)

@@ -3,8 +3,9 @@ rule, and after the block never move again (the decision keeps the block action)
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any, Optional
+
+from msgspec.structs import replace
 
 from behaviour.common import NOT_READY, GoalieMemory, View, apply_dwell, decision, track_head
 from behaviour.config import BehaviourConfig

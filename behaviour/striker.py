@@ -21,8 +21,9 @@ field players. Pure: (memory, inputs, cfg) -> (memory, command).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Optional
+
+import msgspec
 
 from behaviour.config import BehaviourConfig
 from replay.core.geometry import rotate, to_robot, wrap
@@ -32,15 +33,13 @@ _HYST_DEG = 20.0
 _FAR_MM = 400.0  # further than this from the line-up point: turn towards it while walking
 
 
-@dataclass(frozen=True, slots=True)
-class StrikerMemory:
+class StrikerMemory(msgspec.Struct, frozen=True):
     kick_type: str = "kick_forward"        # current line-up: "kick_forward" or "kick_side"
     frames_since_kick: int = 1_000_000     # frames since the last kick request
     kicks: int = 0                         # kick requests so far
 
 
-@dataclass(frozen=True, slots=True)
-class StrikerCommand:
+class StrikerCommand(msgspec.Struct, frozen=True):
     walk: WalkCommand                       # robot-relative offset to walk towards
     kick: Optional[str]                     # "kick_forward" / "kick_side" on the kicking frame, else None
     kick_dir_rad: Optional[float]           # robot-relative direction the kick sends the ball

@@ -17,9 +17,9 @@ hysteresis and a minimum dwell. See docs/filters.md for the models and their cal
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
+import msgspec
 import numpy as np
 
 from filters import ukf
@@ -46,8 +46,7 @@ from replay.core.geometry import to_field
 from replay.core.tick import Tick
 
 
-@dataclass(frozen=True)
-class ModeState:
+class ModeState(msgspec.Struct, frozen=True):
     """One mode's mean and covariance (read-only arrays) and its run of gate outliers.
 
     ``cand``/``cand_P``: the last outlier (robot frame, carried through odometry, its covariance
@@ -69,8 +68,7 @@ class ModeState:
 ACCEPTED, OUTLIER, REINIT = "accepted", "outlier", "reinit"
 
 
-@dataclass(frozen=True)
-class BallState:
+class BallState(msgspec.Struct, frozen=True):
     time_ns: int
     odometry: Optional[r.Odometry] = None      # last odometry seen (sample and hold)
     head: Optional[r.HeadAngles] = None        # last head angles seen
@@ -89,8 +87,7 @@ class BallState:
     game: Optional[str] = None                 # the game state last seen (kickoff_placement)
 
 
-@dataclass(frozen=True)
-class RollOut:
+class RollOut(msgspec.Struct, frozen=True):
     """The moving mode's ball as last seen, rolled out under the deceleration alone (unseen_hold).
 
     ``stop_at``: where it comes to rest (robot frame, carried through odometry); it has

@@ -34,10 +34,10 @@ While unseen, the moving -> stationary rate follows the rolling-out time (``roll
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Optional
 
+import msgspec
 import numpy as np
 
 from filters import kernels, ukf
@@ -63,8 +63,7 @@ def _ro(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True)
-class ImmState:
+class ImmState(msgspec.Struct, frozen=True):
     time_ns: int
     odometry: Optional[r.Odometry] = None
     head: Optional[r.HeadAngles] = None
@@ -236,7 +235,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
         if placed is not None:                            # kick-off: the ball is on the centre mark
             x, P = _init(*placed, cfg)
             mu, outliers, cand, cand_P, tentative = (0.1, 0.9), 0, None, None, False
-            prev = replace(prev, unseen_s=0.0, seen_speed_mm_s=0.0)      # at rest on the mark
+            prev = msgspec.structs.replace(prev, unseen_s=0.0, seen_speed_mm_s=0.0)      # at rest on the mark
             replaced = False                                             # and placed: nothing to find
         if obs is not None:
             z, R = obs

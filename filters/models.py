@@ -11,9 +11,9 @@ interacting multiple model filter); docs/filters.md has the equations.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
+import msgspec
 import numpy as np
 
 from filters.config import FilterConfig
@@ -133,8 +133,7 @@ def linear_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, S: np.ndarray) ->
     return xn, 0.5 * (Pn + Pn.T)
 
 
-@dataclass(frozen=True)
-class TickInputs:
+class TickInputs(msgspec.Struct, frozen=True):
     """One tick's inputs as both filters use them."""
 
     dt: float                                  # seconds since the previous tick, clamped to [0, max_dt_s]

@@ -24,24 +24,23 @@ Each contributor i gives a field-frame position x_i and a scalar variance sigma_
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
+
+import msgspec
 
 from filters.config import FilterConfig
 from replay.core import records as r
 from replay.core.tick import Tick
 
 
-@dataclass(frozen=True)
-class Held:
+class Held(msgspec.Struct, frozen=True):
     """A teammate's newest packet and its effective send time (never after its arrival)."""
 
     packet: r.TeamPacket
     sent_ns: int
 
 
-@dataclass(frozen=True)
-class TeamState:
+class TeamState(msgspec.Struct, frozen=True):
     held: tuple[Held, ...] = ()                 # newest packet per sender, sorted by sender
     own_seen_ns: Optional[int] = None           # when the own ball was last seen
 

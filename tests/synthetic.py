@@ -7,7 +7,6 @@ depend on what the pipeline computes.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, Optional
 
@@ -132,7 +131,7 @@ def uncertain(results: list, big=(8, 16), unseen=(10, 50), scale: float = 150.0,
         if unseen[0] <= k < unseen[1]:
             b = msgspec.structs.replace(b, seen=False, frames_since_seen=k - unseen[0] + 1)
             tick = msgspec.structs.replace(tick, vision=r.VisionBall(frame=tick.frame, seen=False))
-        out.append(dataclasses.replace(res, tick=tick, outputs=Outputs(b, team, o.packet, o.decision)))
+        out.append(msgspec.structs.replace(res, tick=tick, outputs=Outputs(b, team, o.packet, o.decision)))
     return out
 
 
@@ -147,7 +146,7 @@ def whatif(results: list, runs=((5, 10), (22, 26)), shift=(200.0, -100.0)) -> li
             ld = msgspec.structs.replace(ld, state="dive", action="dive_left", reason="logged: dive left")
         if lb is not None:
             lb = msgspec.structs.replace(lb, x_mm=lb.x_mm + shift[0], y_mm=lb.y_mm + shift[1])
-        out.append(dataclasses.replace(res, logged_decision=ld, logged_ball=lb))
+        out.append(msgspec.structs.replace(res, logged_decision=ld, logged_ball=lb))
     return out
 
 
@@ -164,7 +163,7 @@ def with_why_not(results: list) -> list:
         if d is not None:
             d = msgspec.structs.replace(d, why_not=why_not_text(_k(res)))
             o = res.outputs
-            res = dataclasses.replace(res, outputs=Outputs(o.ball, o.team_ball, o.packet, d))
+            res = msgspec.structs.replace(res, outputs=Outputs(o.ball, o.team_ball, o.packet, d))
         out.append(res)
     return out
 

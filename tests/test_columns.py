@@ -8,7 +8,6 @@ through this file's own rotation, not through the code under test.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import msgspec
@@ -63,7 +62,7 @@ def _varied() -> list:
             if k % 2 else None
         images = (r.CameraImage(camera="top", width=4, height=3, encoding="jpeg", data=bytes([k])),
                   r.CameraImage(camera="bottom", width=4, height=3, encoding="png", data=b"x")) if k % 5 == 0 else ()
-        out.append(dataclasses.replace(
+        out.append(msgspec.structs.replace(
             res, tick=tick, outputs=Outputs(o.ball, team, o.packet, d), logged_decision=ld, logged_ball=lb,
             their_ball=their, images=images, truth_ball=None if k % 9 == 8 else res.truth_ball,
             truth_robots={} if k % 10 == 7 else res.truth_robots))

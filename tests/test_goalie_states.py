@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import msgspec
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -37,7 +38,7 @@ def test_presets_and_unknown():
 def test_config_is_frozen_plain_scalars():
     for f in dataclasses.fields(BehaviourConfig):
         assert type(getattr(SEED, f.name)) in (float, int, bool, str), f.name
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(AttributeError):
         SEED.confirm_frames = 3
 
 
@@ -97,7 +98,7 @@ def test_find_ball_scans_then_oscillates_by_heading(theta, first_turn):
 def test_find_ball_oscillation_reverses_at_amplitude():
     m = None
     m, d = step(m, 0, k.pose(theta=-0.2), k.lost_ball(), stance="stand")
-    m = dataclasses.replace(m, lost_since_ns=-10**10)   # head scans long done
+    m = msgspec.structs.replace(m, lost_since_ns=-10**10)   # head scans long done
     m, d = step(m, 1, k.pose(theta=-0.2), k.lost_ball())
     assert m.osc_dir == 1
     m, d = step(m, 2, k.pose(theta=math.radians(58)), k.lost_ball())
@@ -111,7 +112,7 @@ def test_find_ball_facing_own_goal_turns_back_through_the_front(deg, left):
     # sim2d patrol seed 2: facing its goal at -144 deg, "turn left towards +60 deg" came out
     # as a 156 deg turn to the right (the wrapped difference), through the back of the field.
     m, d = step(None, 0, k.pose(theta=math.radians(deg)), k.lost_ball(), stance="stand")
-    m = dataclasses.replace(m, lost_since_ns=-10**10)   # head scans long done
+    m = msgspec.structs.replace(m, lost_since_ns=-10**10)   # head scans long done
     m, d = step(m, 1, k.pose(theta=math.radians(deg)), k.lost_ball())
     assert d.action == "walk" and (d.walk.turn_rad > 0) is left, d.reason
     assert abs(math.radians(deg) + d.walk.turn_rad) <= math.radians(60.0) + 1e-9   # ends at an extreme
@@ -249,10 +250,10 @@ def test_any_input_gives_a_valid_decision(x, y, vx, vy, px, py, th, sd, seen, un
 def test_memory_is_frozen_and_not_mutated():
     p = k.pose()
     m, d = step(None, 0, p, k.ball(1200.0, 300.0, -900.0, 0.0, at=p))
-    before = dataclasses.astuple(m)
+    before = msgspec.structs.astuple(m)
     step(m, 1, p, k.ball(1170.0, 300.0, -900.0, 0.0, at=p))
-    assert dataclasses.astuple(m) == before
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    assert msgspec.structs.astuple(m) == before
+    with pytest.raises(AttributeError):
         m.state = "x"
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -79,7 +80,7 @@ def test_unseen_mode_probability_follows_the_chain_alone():
     outs = run([tick(i, 1500.0, 0.3) for i in range(30)] + [tick(i) for i in range(30, 60)])
     for k in range(31, 60):
         prev, now = outs[k - 1][0], outs[k][0]
-        speed = imm.rolling_speed(dataclasses.replace(prev, unseen_s=prev.unseen_s + 1 / 30 * FRAME * 30e-9), IMM)
+        speed = imm.rolling_speed(msgspec.structs.replace(prev, unseen_s=prev.unseen_s + 1 / 30 * FRAME * 30e-9), IMM)
         Pi = imm._transitions(FRAME * 1e-9, IMM, speed)
         expect = np.asarray(prev.mu) @ Pi
         np.testing.assert_allclose(now.mu, expect, rtol=1e-12)
@@ -92,7 +93,7 @@ def test_detection_reweights_by_the_innovation_likelihoods():
     prev = run([tick(i, 1500.0, 0.3) for i in range(9)])[-1][0]
     t = tick(9, 1520.0, 0.31)
     z, R = observation(t.vision, 0.0, IMM)
-    Pi = imm._transitions(FRAME * 1e-9, IMM, imm.rolling_speed(dataclasses.replace(prev, unseen_s=FRAME * 1e-9),
+    Pi = imm._transitions(FRAME * 1e-9, IMM, imm.rolling_speed(msgspec.structs.replace(prev, unseen_s=FRAME * 1e-9),
                                                                  IMM))
     from filters.models import tick_inputs
     inp = tick_inputs(t, prev.time_ns, prev.odometry, prev.head, IMM)

@@ -9,6 +9,7 @@ import dataclasses
 import math
 import warnings
 
+import msgspec
 import numpy as np
 import pytest
 from ball_kit import est, no_ball_yet
@@ -497,7 +498,7 @@ def test_agreeing_outliers_need_a_held_one_and_the_gate_is_inclusive():
     y = np.array([1.0, -1.5])
     assert b._agrees(held, held.cand + y, R2, dataclasses.replace(PHYS, gate_chi2=float(y @ np.linalg.inv(S) @ y) + 1e-9))
     assert not b._agrees(held, held.cand + y, R2, dataclasses.replace(PHYS, gate_chi2=float(y @ np.linalg.inv(S) @ y) - 1e-9))
-    assert not b._agrees(dataclasses.replace(held, outliers=0), np.array([100.0, 0.0]), R, cfg)
+    assert not b._agrees(msgspec.structs.replace(held, outliers=0), np.array([100.0, 0.0]), R, cfg)
     assert not b._agrees(ModeState(np.zeros(2), np.eye(2), 2), np.array([100.0, 0.0]), R, cfg)
 
 

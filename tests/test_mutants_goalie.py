@@ -347,7 +347,7 @@ def test_face_the_ball_thresholds_are_strict():
     m, d = step(m0, b, at=at)
     assert d.state == "patrol" and d.action == "walk" and d.walk.turn_rad == 0.0 and m.facing_turn is False
     cfg = dataclasses.replace(SEED, face_ball_done_deg=45.0)
-    m, d = step(dataclasses.replace(m0, facing_turn=True), b, at=at, cfg=cfg)
+    m, d = step(msgspec.structs.replace(m0, facing_turn=True), b, at=at, cfg=cfg)
     assert m.facing_turn is True                                 # 45 is not < 45: keep turning
 
 

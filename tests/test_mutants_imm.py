@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import msgspec
 import numpy as np
 import pytest
 from ball_kit import no_ball_yet
@@ -592,7 +593,7 @@ def test_outliers_agree_within_gate_chi2_of_the_held_one(side):
         np.testing.assert_allclose(s.x[0][2:], y / 0.1, rtol=1e-12)
     else:
         assert s.outliers == 1 and s.cand.tolist() == pytest.approx(z.tolist())
-    s, e = ball_step(dataclasses.replace(st, cand_dt=0.0), tick(1, 1750.0, 0.7, t_ns=0), cfg)
+    s, e = ball_step(msgspec.structs.replace(st, cand_dt=0.0), tick(1, 1750.0, 0.7, t_ns=0), cfg)
     assert not e.seen and all(np.isfinite(a).all() for a in (*s.x, *s.P))
     assert s.outliers == (2 if side > 0 else 1)
 

@@ -4,7 +4,6 @@ rerun's own reader (entities, row counts, timelines, blueprint), plus the shared
 from __future__ import annotations
 
 import cmath
-import dataclasses
 import json
 import math
 import os
@@ -263,7 +262,7 @@ def test_field_view_starts_where_the_action_is():
 def test_field_view_is_saved_in_the_views_frame(tmp_path):
     """The blueprint's VisualBounds2D is the field view's frame: y flipped (the field's
     transform flips y once), checked on an asymmetric view around robot 2 held at (300, 600)."""
-    res = [dataclasses.replace(r, tick=msgspec.structs.replace(r.tick, pose=msgspec.structs.replace(
+    res = [msgspec.structs.replace(r, tick=msgspec.structs.replace(r.tick, pose=msgspec.structs.replace(
         r.tick.pose, x_mm=300.0, y_mm=600.0))) if r.robot == 2 else r for r in synthetic.make_results(20)]
     s = write_rrd(res, tmp_path / "f.rrd", follow=2)
     (field,) = [v for v in synthetic.read_views(tmp_path / "f.rrd").values() if v["name"] == "Field"]

@@ -159,7 +159,6 @@ def test_summary_reports_covariance_health(minilog):
 def test_summary_finds_the_one_non_positive_covariance_across_batches(minilog, monkeypatch):
     """The eigenvalue check runs in batches: a bad matrix in any batch, and the smallest
     eigenvalue of all of them, must be found (here diag(5, 3, 2, 1) has 1, [[1, 2], [2, 1]] has -1)."""
-    import dataclasses
 
     from offnao.inspect.summary import ReplaySummary
 
@@ -171,7 +170,7 @@ def test_summary_finds_the_one_non_positive_covariance_across_batches(minilog, m
         b = res.outputs.ball
         ball = msgspec.structs.replace(b, moving=msgspec.structs.replace(b.moving, cov=mov),
                                        stationary=msgspec.structs.replace(b.stationary, cov=sta))
-        return dataclasses.replace(res, outputs=dataclasses.replace(res.outputs, ball=ball))
+        return msgspec.structs.replace(res, outputs=msgspec.structs.replace(res.outputs, ball=ball))
 
     good = [[5.0, 0, 0, 0], [0, 3.0, 0, 0], [0, 0, 2.0, 0], [0, 0, 0, 1.0]]
     s = ReplaySummary()

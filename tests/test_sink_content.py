@@ -10,7 +10,6 @@ inputs come from tests/synthetic.py, which builds TickResults without the pipeli
 from __future__ import annotations
 
 import cmath
-import dataclasses
 import math
 from collections import defaultdict
 
@@ -265,7 +264,7 @@ def test_the_crossing_point_is_drawn_in_its_rules_frame(tmp_path):
     (0 + i y)); the field rule's (field_intercept_x_mm, field_intercept_y_mm) is on our goal
     line as it is (given here on every even frame); the line runs from the chosen estimate to
     the point. Robot rule: the odd frames of k >= 40 (defending)."""
-    res = [r if r.robot != 1 or r.frame % 2 else dataclasses.replace(r, outputs=dataclasses.replace(
+    res = [r if r.robot != 1 or r.frame % 2 else msgspec.structs.replace(r, outputs=msgspec.structs.replace(
         r.outputs, decision=msgspec.structs.replace(r.outputs.decision, rel_intercept_y_mm=None,
                                                     field_intercept_x_mm=-3000.0, field_intercept_y_mm=-5.0 * r.frame)))
            for r in synthetic.make_results(50)]

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+import msgspec
+
 from behaviour.config import BehaviourConfig, behaviour_preset
 from behaviour.goalie import goalie_step
 from filters.ball import ball_step
@@ -26,8 +28,7 @@ class PipelineConfig:
     behaviour: BehaviourConfig = field(default_factory=lambda: behaviour_preset("physical"))
 
 
-@dataclass(frozen=True)
-class PipelineState:
+class PipelineState(msgspec.Struct, frozen=True):
     ball: Any = None
     team: Any = None
     goalie: Any = None

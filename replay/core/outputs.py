@@ -3,7 +3,6 @@ records are compared (``--check``, ``--diff`` and the annotated export share the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import msgspec
@@ -12,8 +11,7 @@ from replay.core import records as r
 from replay.core.tick import Tick
 
 
-@dataclass(frozen=True)
-class Outputs:
+class Outputs(msgspec.Struct, frozen=True):
     """A pipeline step's outputs for one tick: the ball estimate, the team ball, the packet
     the robot broadcasts, and the goalie's decision (goalies only)."""
 
@@ -28,8 +26,7 @@ OUTPUT_PAIRS = (("ball", "ball", "logged_ball"), ("team_ball", "team_ball", "log
                 ("behaviour", "decision", "logged_decision"))
 
 
-@dataclass(frozen=True)
-class TickResult:
+class TickResult(msgspec.Struct, frozen=True):
     """One robot tick: its inputs, the recomputed outputs, the logged outputs (if the log
     had them for this tick) and the ground truth held at the tick's time (if any)."""
 
@@ -39,7 +36,7 @@ class TickResult:
     logged_team_ball: Optional[r.TeamBall] = None
     logged_decision: Optional[r.GoalieDecision] = None
     truth_ball: Optional[r.TruthBall] = None
-    truth_robots: dict[int, r.TruthRobot] = field(default_factory=dict)
+    truth_robots: dict[int, r.TruthRobot] = msgspec.field(default_factory=dict)
     images: tuple[r.CameraImage, ...] = ()            # camera images since the previous tick
     their_ball: Optional[r.TheirBall] = None          # the robot's own software's ball, held
     their_motion: Optional[r.TheirMotion] = None      # ... and its motion command, held

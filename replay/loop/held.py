@@ -9,8 +9,9 @@ built, so an input written after the vision message at the same log time still c
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
 from typing import Optional
+
+import msgspec
 
 from replay.core import records as r
 from replay.core.tick import Tick
@@ -24,8 +25,7 @@ _HELD = {
 }
 
 
-@dataclass(frozen=True)
-class Held:
+class Held(msgspec.Struct, frozen=True):
     """One robot's held inputs between ticks (immutable: a checkpoint is a reference)."""
 
     odometry: Optional[r.Odometry] = None
@@ -40,14 +40,13 @@ class Held:
     their_motion: Optional[r.TheirMotion] = None
 
 
-@dataclass(frozen=True)
-class HeldWorld:
+class HeldWorld(msgspec.Struct, frozen=True):
     """Everything sample-and-held across robots: per-robot inputs, game state, truth."""
 
-    robots: dict[int, Held] = field(default_factory=dict)
+    robots: dict[int, Held] = msgspec.field(default_factory=dict)
     game: Optional[r.GameState] = None
     truth_ball: Optional[r.TruthBall] = None
-    truth_robots: dict[int, r.TruthRobot] = field(default_factory=dict)
+    truth_robots: dict[int, r.TruthRobot] = msgspec.field(default_factory=dict)
 
     def apply(self, suffix: str, robot: Optional[int], record: r.Record) -> "HeldWorld":
         """The world after one input, game or truth message (a new object; self unchanged)."""
@@ -87,7 +86,7 @@ class HeldWorld:
             robots = dict(self.robots)
             for robot, fields in changed.items():
                 if fields:
-                    robots[robot] = replace(robots.get(robot, Held()), **fields)
+                    robots[robot] = msgspec.structs.replace(robots.get(robot, Held()), **fields)
         return HeldWorld(robots=robots, game=game, truth_ball=truth_ball,
                          truth_robots=self.truth_robots if truth_robots is None else truth_robots)
 
@@ -99,6 +98,6 @@ class HeldWorld:
                     odometry=held.odometry, head=held.head, pose=held.pose, motion=held.motion,
                     info=held.info, game=self.game, penalty=held.penalty, team_rx=held.team_rx)
         if held.team_rx or held.images:
-            cleared = replace(held, team_rx=(), images=())
-            return replace(self, robots={**self.robots, robot: cleared}), tick, held
+            cleared = msgspec.structs.replace(held, team_rx=(), images=())
+            return msgspec.structs.replace(self, robots={**self.robots, robot: cleared}), tick, held
         return self, tick, held
