@@ -32,6 +32,8 @@ from replay.loop.held import HeldWorld
 TEAM_MODES = ("logged", "recomputed")
 TRUTH_MODES = ("all", "own")
 _OUT_FIELDS = {"ball": "logged_ball", "team_ball": "logged_team_ball", "behaviour": "logged_decision"}
+# what the replayer does with a topic's messages (Replayer._route)
+_SKIP, _INPUT, _VISION, _OUTPUT = "skip", "input", "vision", "output"
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,7 @@ class Replayer:
         self.warnings = ReplayWarnings()
         self.seen_robots: set[int] = set()  # robots with a tick in the log, replayed or not
         self._infos: dict[str, Optional[tp.TopicInfo]] = {}
+        self._routes: dict[str, tuple[str, Optional[str]]] = {}   # topic -> Replayer._route
         LogReader(self.path)  # fail early (LogError) on a file that is not MCAP
 
     def __iter__(self) -> Iterator[TickResult]:
@@ -155,22 +158,23 @@ class Replayer:
         visions: list[LogMessage] = []
         outputs: list[tuple[LogMessage, str]] = []
         inputs: list = []
+        routes = self._routes
         for msg in group:
             if msg.status != "ok":
                 continue
-            info = self._info(msg.topic)
-            if info is None or info.kind == "logged":
+            try:
+                how, arg = routes[msg.topic]
+            except KeyError:
+                how, arg = routes[msg.topic] = self._route(msg.topic)
+            if how is _SKIP:
                 continue
-            if info.suffix == "vision/ball":
+            if how is _INPUT:
+                inputs.append((arg, msg.robot, msg.record))
+            elif how is _VISION:
                 self.seen_robots.add(msg.robot)
-            if not self._steps(msg.robot) and info.kind != "truth":
-                continue
-            if info.suffix == "vision/ball":
                 visions.append(msg)
-            elif info.kind == "output":
-                outputs.append((msg, _OUT_FIELDS[info.suffix]))
             else:
-                inputs.append((info.suffix, msg.robot, msg.record))
+                outputs.append((msg, arg))
         world = world.apply_all(inputs)
         stepped: list[tuple[Tick, Outputs, Any]] = []
         by_robot: dict[int, list[int]] = {}
@@ -199,6 +203,22 @@ class Replayer:
                                   images=held.images, their_ball=held.their_ball, their_motion=held.their_motion,
                                   **logged.get(i, {}))
                        for i, (tick, out, held) in enumerate(stepped) if keep is None or tick.robot in keep]
+
+    def _route(self, topic: str) -> tuple[str, Optional[str]]:
+        """What ``_process`` does with a topic's messages, decided once per topic: skip them,
+        hold them as inputs (with their suffix), tick on them, keep them as logged outputs
+        (with the TickResult field). A robot that is not stepped still counts as in the log:
+        ``run`` adds every robot whose vision topic the reader saw."""
+        info = self._info(topic)
+        if info is None or info.kind == "logged":
+            return _SKIP, None
+        if not self._steps(info.robot) and info.kind != "truth":
+            return _SKIP, None
+        if info.suffix == "vision/ball":
+            return _VISION, None
+        if info.kind == "output":
+            return _OUTPUT, _OUT_FIELDS[info.suffix]
+        return _INPUT, info.suffix
 
     def _info(self, topic: str) -> Optional[tp.TopicInfo]:
         """``topics.parse``, once per topic name."""
