@@ -8,11 +8,12 @@ import sys
 
 # The cyclic garbage collector's youngest-generation threshold for a command (ours). At
 # CPython's 700 container allocations it ran ~410 times in a replay of the bench's match2 (11,073
-# ticks, each allocating its records, states and numpy arrays, almost none of them in cycles),
-# each pass walking the young objects, and its full passes walking numba's and LLVM's hundred
-# thousand objects: 10-15 % of the command (docs/performance.md, "Sixth pass"). At 50,000 it
-# runs a few times per replay and the cyclic garbage it may leave waiting is bounded by that
-# count (the peak RSS did not change).
+# ticks, each allocating its records, states and numpy arrays), each pass walking the young
+# objects, and its full passes walking numba's and LLVM's hundred thousand objects: 10-15 % of
+# the command (docs/performance.md, "Sixth pass"). None of it is cyclic garbage: after that
+# replay with the collector off, gc.collect() found 0 unreachable objects. At 50,000 it runs a
+# few times per replay; cyclic garbage, if any, waits at most that many allocations (the peak
+# RSS did not change).
 GC_YOUNG_THRESHOLD = 50_000
 
 
