@@ -12,8 +12,9 @@ import sys
 # objects, and its full passes walking numba's and LLVM's hundred thousand objects: 10-15 % of
 # the command (docs/performance.md, "Sixth pass"). None of it is cyclic garbage: after that
 # replay with the collector off, gc.collect() found 0 unreachable objects. At 50,000 it runs a
-# few times per replay; cyclic garbage, if any, waits at most that many allocations (the peak
-# RSS did not change).
+# few times per replay; cyclic garbage, if any, waits for a young pass (50,000 net allocations)
+# or, once it has survived one, for an older generation's pass: bounded, and the peak RSS did
+# not change.
 GC_YOUNG_THRESHOLD = 50_000
 
 
