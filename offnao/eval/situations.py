@@ -35,10 +35,10 @@ DEFLECT_MIN_MM_S = 100.0          # directions of slower samples are noise, not 
 SPEED_JUMP_MM_S = 150.0
 
 
-def _window_any(t_ns: np.ndarray, flag: np.ndarray, window_ns: int) -> np.ndarray:
-    """out[i]: flag[j] for some j with t_ns[i] - window_ns <= t_ns[j] <= t_ns[i]."""
+def _window_any(flag: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """out[i]: flag[j] for some j with start[i] <= j <= i (``start``: ``_window_start``)."""
     count = np.concatenate(([0], np.cumsum(flag, dtype=np.int64)))
-    return count[1:] - count[_window_start(t_ns, window_ns)] > 0
+    return count[1:] - count[start] > 0
 
 
 def _window_start(t_ns: np.ndarray, window_ns: int) -> np.ndarray:
@@ -57,8 +57,8 @@ def _deflected(t_ns: np.ndarray, vx: np.ndarray, vy: np.ndarray, speed: np.ndarr
                kick: np.ndarray) -> np.ndarray:
     # a jump inside a kick's window is that kick's onset, not a deflection
     jump = np.concatenate(([False], np.diff(speed) > SPEED_JUMP_MM_S)) & ~kick
-    out = _window_any(t_ns, jump, DEFLECT_LABEL_NS)
     start = _window_start(t_ns, DEFLECT_LABEL_NS)
+    out = _window_any(jump, start)
     cos_limit = math.cos(DEFLECT_RAD)
     for i in np.flatnonzero(~out & (speed > DEFLECT_MIN_MM_S)):
         s = slice(start[i], i)
@@ -81,8 +81,9 @@ def situations(t_s: np.ndarray, field_vx_mm_s: np.ndarray, field_vy_mm_s: np.nda
     t_ns = np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
     vx, vy = np.asarray(field_vx_mm_s, dtype=float), np.asarray(field_vy_mm_s, dtype=float)
     speed = np.hypot(vx, vy)
-    kick = _window_any(t_ns, speed < STILL_MM_S, KICK_LABEL_NS)
-    reacq = _window_any(t_ns, _unseen_ns(t_ns, np.asarray(seen, dtype=bool)) >= UNSEEN_NS, REACQUIRED_LABEL_NS)
+    kick = _window_any(speed < STILL_MM_S, _window_start(t_ns, KICK_LABEL_NS))
+    reacq = _window_any(_unseen_ns(t_ns, np.asarray(seen, dtype=bool)) >= UNSEEN_NS,
+                        _window_start(t_ns, REACQUIRED_LABEL_NS))
     defl = _deflected(t_ns, vx, vy, speed, kick)
     # first match wins: assign in reverse priority so the earlier labels overwrite
     label[defl] = SITUATIONS.index("deflected")
