@@ -173,7 +173,8 @@ def _odometry(x, P, Q, fwd, left, turn, prm):
     nx, ny = c * px + s * py, -s * px + c * py
     vx, vy = c * x[2] + s * x[3], -s * x[2] + c * x[3]
     x[0], x[1], x[2], x[3] = nx, ny, vx, vy
-    st2 = (prm[ODO_TRANS] * math.hypot(fwd, left)) ** 2
+    st = prm[ODO_TRANS] * math.sqrt(fwd * fwd + left * left)      # (not math.hypot, nor **: _head)
+    st2 = st * st
     sth = prm[ODO_TURN] * abs(turn)
     J = np.array([ny * sth, -nx * sth, vy * sth, -vx * sth])
     for a in range(4):
@@ -198,13 +199,16 @@ def _odometry(x, P, Q, fwd, left, turn, prm):
 
 def _head(Q, px, py, dyaw, dpitch, prm):
     """§3.2.4 in place: the head's motion as a polar position covariance at (px, py), into Q."""
-    d = math.hypot(px, py)
+    # Compiled and uncompiled kernels must agree bit for bit, so no math.hypot (CPython's and
+    # numba's, the C library's, differ in the last bit for about 1 in 200 arguments) and no
+    # x ** n for an integer n (numba multiplies, CPython calls pow: 1 in 4 of dt ** 3 differ)
+    d = math.sqrt(px * px + py * py)
     if not d > 0.0:
         return
     h = math.atan2(py, px)
     sd, sh = prm[HEAD_PITCH] * abs(dpitch) * d, prm[HEAD_YAW] * abs(dyaw)
     c, s = math.cos(h), math.sin(h)
-    a, b = sd * sd, (d * sh) ** 2
+    a, b = sd * sd, (d * sh) * (d * sh)
     Q[0, 0] += a * c * c + b * s * s
     Q[0, 1] += (a - b) * c * s
     Q[1, 0] += (a - b) * c * s
@@ -288,7 +292,7 @@ def imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c):
         Q = np.zeros((4, 4))
         if j == 0:                            # white-noise acceleration
             q = prm[Q_ACC]
-            a, b, cc = q * dt ** 3 / 3.0, q * dt * dt / 2.0, q * dt
+            a, b, cc = q * (dt * dt * dt) / 3.0, q * dt * dt / 2.0, q * dt
             Q[0, 0] = Q[1, 1] = a
             Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = b
             Q[2, 2] = Q[3, 3] = cc

@@ -261,7 +261,7 @@ rng = np.random.default_rng(11)
 out = []
 for cfg in (filter_preset("imm"), filter_preset("seed")):
     prm = imm.packed(cfg)
-    for k in range(30):
+    for k in range(300):
         X = rng.normal(size=(2, 4)) * 1000
         A = rng.normal(size=(2, 4, 4))
         P = np.einsum("jab,jcb->jac", A, A) * 500 + np.eye(4)
@@ -295,7 +295,7 @@ def test_compiled_and_uncompiled_kernels_agree_bit_for_bit():
     OFFNAO_JIT=0, and mutation testing, run exactly what a replay runs."""
     on, off = _run(True), _run(False)
     assert on[0] is True and off[0] is False
-    assert len(on[1]) == 60
+    assert len(on[1]) == 600
     assert on[1] == off[1]
 
 
