@@ -120,7 +120,7 @@ def _packed(q_acc, q_stat, odo_trans, odo_turn, head_pitch, head_yaw, friction, 
             kappa) -> np.ndarray:
     wm, wc, c = ukf.merwe_weights(4, alpha, beta, kappa)
     prm = np.concatenate(([q_acc, q_stat, odo_trans, odo_turn, head_pitch, head_yaw, friction, decel, kick_sd ** 2,
-                           c], wm, wc))
+                           c], wm, wc), dtype=float)      # float64, as the kernels read it
     assert prm.shape == (kernels.N_PRM,)
     return _ro(prm)
 
@@ -155,22 +155,42 @@ _NONE2 = _ro(np.zeros(2))
 _NONE3 = _ro(np.zeros(3))
 
 
+_F8 = np.dtype(np.float64)
+# the kernels compiled ahead of time check none of their arguments (filters.aot): these calls
+# check the arrays they are given, and make the others
+_PREDICT, _UPDATE = kernels.UNCHECKED["imm_predict"], kernels.UNCHECKED["imm_update"]
+
+
+def _fits(a, shape: tuple[int, ...]) -> bool:
+    return type(a) is np.ndarray and a.shape == shape and a.dtype == _F8 and a.flags.c_contiguous
+
+
+def _refuse(name: str, **arrays) -> None:
+    bad = ", ".join(f"{k} {getattr(a, 'dtype', type(a).__name__)} {getattr(a, 'shape', '')}" for k, a in arrays.items())
+    raise TypeError(f"imm.{name} takes C-contiguous float64 arrays X (2, 4), P (2, 4, 4), and Pi (2, 2) or "
+                    f"z (2,) and R (2, 2): {bad}")
+
+
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):
     """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
     Returns (X, P, c, repairs, finite), c the predicted mode probabilities."""
+    if not (_fits(X, (2, 4)) and _fits(P, (2, 4, 4)) and _fits(Pi, (2, 2))):
+        _refuse("predict", X=X, P=P, Pi=Pi)
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
     odo = _NONE3 if inp.dodo is None else np.array(inp.dodo, dtype=float)
     dhead = _NONE2 if inp.dhead is None else np.array(inp.dhead, dtype=float)
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
-    r = kernels.imm_predict(X, P, np.array(mu, dtype=float), Pi, inp.dt, extra, odo, dhead, packed(cfg), Xn, Pn, c)
+    r = _PREDICT(X, P, np.array(mu, dtype=float), Pi, float(inp.dt), float(extra), odo, dhead, packed(cfg), Xn, Pn, c)
     return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0
 
 
 def update(X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
     """Both models' fits to a detection and their updates (``kernels.imm_update``): returns
     (X, P, [(m2, loglik) per model], repairs)."""
+    if not (_fits(X, (2, 4)) and _fits(P, (2, 4, 4)) and _fits(z, (2,)) and _fits(R, (2, 2))):
+        _refuse("update", X=X, P=P, z=z, R=R)
     Xn, Pn, fit = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(4)
-    repairs = kernels.imm_update(X, P, z, R, Xn, Pn, fit)
+    repairs = _UPDATE(X, P, z, R, Xn, Pn, fit)
     m2_0, m2_1, ll_0, ll_1 = fit.tolist()
     return Xn, Pn, [(m2_0, ll_0), (m2_1, ll_1)], repairs
 

@@ -371,5 +371,9 @@ KERNELS = ["cholesky", "sym_eig", "repair_psd", "_symmetrise", "mix", "_odometry
 SIGNATURES = {
     "imm_predict": ("ro2", "ro3", "ro1", "ro2", "f8", "f8", "ro1", "ro1", "ro1", "rw2", "rw3", "rw1"),
     "imm_update": ("ro2", "ro3", "ro1", "ro2", "rw2", "rw3", "rw1"),
+    "mix": ("ro2", "ro3", "ro1", "ro2"),          # the filterpy baseline's mixing (offnao/bench)
 }
-COMPILED = jit.compile_in(globals(), KERNELS, SIGNATURES)
+RETURNS = {"mix": ("rw2", "rw3", "rw1")}          # the others return an integer
+BACKEND = "python"       # compile_in sets it: "aot" (filters.aot), "jit" or "python" (OFFNAO_JIT=0)
+UNCHECKED: dict = {}     # compile_in sets it: the entry points, unchecked (filters.imm's calls)
+COMPILED = jit.compile_in(globals(), KERNELS, SIGNATURES, RETURNS)

@@ -35,6 +35,7 @@ def test_quick_bench_writes_every_key_with_its_verdict(tmp_path):
         assert isinstance(res[k], (int, float)) and res[k] > 0, (k, res[k])
     assert res["machine"]["cores"] >= 1 and res["machine"]["python"].count(".") == 2
     assert res["machine"]["kernels_compiled"] is True and res["machine"]["numba"].count(".") >= 1
+    assert res["machine"]["kernels_backend"] in ("aot", "jit")
     # the replay counted real ticks, and the memory of the 6x log was measured separately
     assert res["replay_ticks"] > 100 and res["logs"]["match60"]["bytes"] > 5 * res["logs"]["match10"]["bytes"]
     for k, (op, v) in TARGETS.items():

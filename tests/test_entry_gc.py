@@ -18,9 +18,10 @@ from offnao.pipeline.simulate import simulate
 
 PROBE = """
 import atexit, gc, json, sys
+START = 0
 def report():
     s = gc.get_stats()
-    print(json.dumps({"young": s[0]["collections"], "enabled": gc.isenabled(),
+    print(json.dumps({"young": s[0]["collections"] - START, "enabled": gc.isenabled(),
                       "threshold": gc.get_threshold()}), file=sys.stderr)
 atexit.register(report)
 sys.argv = ["offnao"] + sys.argv[1:]
@@ -29,6 +30,7 @@ if sys.argv[1] == "--default-gc":          # the same command without the entry'
     import offnao.entry
     offnao.entry.tune_gc = lambda: None
 from offnao.entry import run
+START = gc.get_stats()[0]["collections"]   # the command's own, not the interpreter's start-up's
 run()
 """
 

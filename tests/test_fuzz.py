@@ -64,8 +64,7 @@ DRIVER = r'''
 import atexit, io, json, os, resource, signal, sys, tempfile, time, traceback
 import offnao.cli.main, offnao.entry                 # the imports every command pays for, once
 import offnao.inspect.info, offnao.inspect.stepper, offnao.inspect.replay_pass, offnao.pipeline
-import numpy, filters.kernels                         # and numba's start-up (about 1 s), once
-filters.kernels.cholesky(numpy.eye(2))
+import numpy, filters.kernels                         # (numba too, where they are not built ahead of time)
 ENC, ERRS = sys.stdout.encoding, sys.stdout.errors
 
 

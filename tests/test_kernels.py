@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -44,10 +45,17 @@ def update_k(X, P, z, R):
 
 
 def test_the_kernels_are_compiled_unless_switched_off():
-    """make test runs the compiled kernels; OFFNAO_JIT=0 and mutation testing run the Python."""
+    """make test runs the kernels compiled ahead of time (where there is a C compiler, else by
+    the JIT); OFFNAO_JIT=0 and mutation testing run the Python."""
     off = os.environ.get("OFFNAO_JIT", "1") == "0" or "MUTANT_UNDER_TEST" in os.environ
     assert kernels.COMPILED is (not off)
-    assert hasattr(kernels.imm_predict, "py_func") is (not off)
+    if off:
+        assert kernels.BACKEND == "python" and kernels.UNCHECKED["imm_predict"] is kernels.imm_predict
+    elif jit.backend() == "aot" and shutil.which("cc"):
+        assert kernels.BACKEND == "aot"
+        assert kernels.imm_predict.unchecked is kernels.UNCHECKED["imm_predict"]
+    else:
+        assert kernels.BACKEND == "jit" and hasattr(kernels.imm_predict, "py_func")
 
 
 def test_jit_is_off_when_asked_or_under_mutation(monkeypatch):
@@ -277,12 +285,12 @@ for cfg in (filter_preset("imm"), filter_preset("seed")):
         rep2 = kernels.imm_update(Xn, Pn, rng.normal(size=2) * 1000, np.eye(2) * 80.0, Xu, Pu, fit)
         res = (Xn, Pn, c, rep, Xu, Pu, fit, rep2)
         out.append([np.asarray(a, dtype=float).tobytes().hex() for a in res])
-print(json.dumps([kernels.COMPILED, out]))
+print(json.dumps([kernels.BACKEND, out]))
 """
 
 
-def _run(jit_on: bool):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OFFNAO_JIT": "1" if jit_on else "0"}
+def _run(mode: str):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OFFNAO_JIT": mode}
     env.pop("MUTANT_UNDER_TEST", None)
     p = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -291,12 +299,13 @@ def _run(jit_on: bool):
 
 @pytest.mark.skipif("MUTANT_UNDER_TEST" in os.environ, reason="compares compiled code with the original source")
 def test_compiled_and_uncompiled_kernels_agree_bit_for_bit():
-    """One implementation: numba must not change a bit (no fast-math, no reassociation), so
-    OFFNAO_JIT=0, and mutation testing, run exactly what a replay runs."""
-    on, off = _run(True), _run(False)
-    assert on[0] is True and off[0] is False
+    """One implementation: numba must not change a bit (no fast-math, no reassociation), ahead
+    of time or by the JIT, so OFFNAO_JIT=0, and mutation testing, run exactly what a replay runs."""
+    ahead, on, off = _run("1"), _run("jit"), _run("0")
+    assert (ahead[0] in ("aot", "jit"), on[0], off[0]) == (True, "jit", "python")
     assert len(on[1]) == 600
     assert on[1] == off[1]
+    assert ahead[1] == on[1]
 
 
 def test_signals_that_arrive_while_the_kernels_load_are_handled_after_it():

@@ -36,11 +36,9 @@ def machine() -> dict[str, Any]:
         ours = version("offnao")
     except PackageNotFoundError:
         ours = "(not installed)"
-    import numba
-
     from filters import kernels
     return {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "numba": numba.__version__, "kernels_compiled": kernels.COMPILED,
+            "numba": version("numba"), "kernels_compiled": kernels.COMPILED, "kernels_backend": kernels.BACKEND,
             "platform": platform.platform(), "machine": platform.machine(), "offnao": ours}
 
 

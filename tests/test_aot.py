@@ -1,0 +1,194 @@
+"""filters.aot: the kernels' entry points compiled ahead of time, so that a command starts
+without numba (docs/performance.md, "Seventh pass"). What is checked: a real replay in a fresh
+interpreter never imports numba; the module is keyed by its source, built atomically, and a
+stale or corrupt one is never loaded; the entry points refuse, with a TypeError, the arguments
+that would crash the unchecked ahead-of-time wrappers; a failed build falls back to the JIT."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from filters import aot, imm, jit, kernels
+from filters.config import filter_preset
+from offnao.pipeline.simulate import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+HAVE_CC = shutil.which("cc") is not None
+COMPILING = jit.backend() == "aot" and "MUTANT_UNDER_TEST" not in os.environ
+
+PROBE = """
+import atexit, json, sys
+atexit.register(lambda: print(json.dumps({"numba": "numba" in sys.modules, "llvmlite": "llvmlite" in sys.modules,
+                                           "backend": sys.modules["filters.kernels"].BACKEND}), file=sys.stderr))
+sys.argv = ["offnao"] + sys.argv[1:]
+from offnao.entry import run
+run()
+"""
+
+SOURCE = '''
+def _square(x):
+    return x * x
+
+
+def entry(a, b, out):
+    out[0] = _square(a[0]) + b
+    out[1] = a.shape[0]
+    return 7
+'''
+SIGS = {"entry": (("ro1", "f8", "rw1"), "i8")}
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("aot") / "penalty.mcap"
+    simulate("penalty", seed=4, out=path, shots=2)
+    return path
+
+
+@pytest.mark.skipif(not (COMPILING and HAVE_CC), reason="OFFNAO_JIT is not the default, or no C compiler")
+def test_a_replay_in_a_fresh_interpreter_never_imports_numba(log):
+    env = {k: v for k, v in os.environ.items() if k != "OFFNAO_JIT"}
+    p = subprocess.run([sys.executable, "-c", PROBE, "replay", str(log), "--json"], capture_output=True,
+                       text=True, timeout=600, cwd=ROOT, env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert json.loads(p.stdout)["summary"]["ticks"] > 100
+    seen = json.loads(p.stderr.strip().splitlines()[-1])
+    assert seen == {"numba": False, "llvmlite": False, "backend": "aot"}
+
+
+def _module(tmp_path: Path, text: str = SOURCE):
+    src = tmp_path / "tiny_kernels.py"
+    src.write_text(text)
+    spec = importlib.util.spec_from_file_location("tiny_kernels", src)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return src, vars(mod)
+
+
+@pytest.mark.skipif(not HAVE_CC, reason="no C compiler to build with")
+def test_build_is_keyed_by_the_source_atomic_and_replaces_the_stale_module(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    src, ns = _module(tmp_path)
+    functions = {n: ns[n] for n in ("_square", "entry")}
+    assert aot.find(src, SIGS) is None
+    built = aot.build(ns, functions, SIGS, src)
+    assert built is not None
+    assert ns["_square"] is functions["_square"] and ns["entry"] is functions["entry"]   # put back
+    out = np.zeros(2)
+    assert built.entry(np.array([3.0, 1.0, 1.0]), 0.5, out) == 7 and out.tolist() == [9.5, 3.0]
+    cache = tmp_path / "__pycache__"
+    name = aot.module_name(src, SIGS)
+    first = aot.filename(name)
+    assert sorted(p.name for p in cache.iterdir()) == [first]          # no temporary directory left
+    assert aot.find(src, SIGS) is not None                              # found again, by its key
+
+    src.write_text(SOURCE.replace("+ b", "- b"))                        # another source: another key
+    assert aot.module_name(src, SIGS) != name
+    assert aot.find(src, SIGS) is None
+    _, ns2 = _module(tmp_path, SOURCE.replace("+ b", "- b"))
+    again = aot.build(ns2, {n: ns2[n] for n in ("_square", "entry")}, SIGS, src)
+    again.entry(np.array([3.0]), 0.5, out)
+    assert out.tolist() == [8.5, 1.0]
+    assert sorted(p.name for p in cache.iterdir()) == [aot.filename(aot.module_name(src, SIGS))]   # stale gone
+
+
+def test_a_corrupt_or_foreign_module_file_is_not_loaded(tmp_path):
+    src, _ = _module(tmp_path)
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    name = aot.module_name(src, SIGS)
+    (cache / aot.filename(name)).write_bytes(b"\x7fELF truncated")
+    assert aot.load(cache / aot.filename(name), name) is None
+    assert aot.find(src, SIGS) is None
+
+
+def test_the_key_follows_the_signatures_and_the_source(tmp_path):
+    src, _ = _module(tmp_path)
+    k = aot.key(src, SIGS)
+    assert aot.key(src, SIGS) == k
+    assert aot.key(src, {"entry": (("ro1", "f8", "ro1"), "i8")}) != k
+    src.write_text(SOURCE + "\n# a comment\n")
+    assert aot.key(src, SIGS) != k
+
+
+def test_a_failed_build_falls_back_to_the_jit(tmp_path, monkeypatch):
+    monkeypatch.delenv("OFFNAO_JIT", raising=False)
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
+    src, ns = _module(tmp_path)
+    monkeypatch.setattr(aot, "find", lambda *a: None)
+    monkeypatch.setattr(aot, "build", lambda *a: None)
+    assert jit.compile_in(ns, ["_square", "entry"], {"entry": SIGS["entry"][0]}) is True
+    assert ns["BACKEND"] == "jit" and ns["UNCHECKED"]["entry"] is ns["entry"]
+    out = np.zeros(2)
+    assert ns["entry"](np.array([2.0]), 1.0, out) == 7 and out.tolist() == [5.0, 1.0]
+    assert ns["entry"].py_func is not None
+
+
+def test_the_guard_refuses_what_the_unchecked_wrapper_would_misread():
+    calls = []
+
+    def raw(*a):
+        calls.append(a)
+        return 3
+
+    g = aot.guarded("f", raw, ("ro2", "f8", "rw1"))
+    ok = (np.zeros((2, 4)), 1.0, np.zeros(3))
+    assert g(*ok) == 3 and len(calls) == 1
+    assert g(np.zeros((2, 4)), 2, np.zeros(3)) == 3                      # an int is a number
+    ro = np.zeros(3)
+    ro.flags.writeable = False
+    bad = [
+        ((np.zeros((2, 4), dtype=np.float32), 1.0, np.zeros(3)), "float32"),
+        ((np.zeros((4, 4))[:, ::2], 1.0, np.zeros(3)), "not C-contiguous"),
+        ((np.zeros(8), 1.0, np.zeros(3)), "2 dimensions"),
+        ((np.zeros((2, 4)), 1.0, ro), "writable"),
+        ((np.zeros((2, 4)), "1", np.zeros(3)), "a number, not str"),
+        ((np.zeros((2, 4)), True, np.zeros(3)), "a number, not bool"),
+        (([[0.0] * 4] * 2, 1.0, np.zeros(3)), "not list"),
+        ((np.zeros((2, 4)), 1.0), "takes 3 arguments"),
+    ]
+    for args, why in bad:
+        with pytest.raises(TypeError, match=why):
+            g(*args)
+    assert len(calls) == 2                                              # none of them reached it
+    ro2 = np.zeros((2, 4))
+    ro2.flags.writeable = False
+    assert g(ro2, 1.0, np.zeros(3)) == 3                                 # read-only where only read
+
+
+@pytest.mark.skipif(kernels.BACKEND == "python", reason="the plain Python kernels take any array")
+def test_the_public_entry_points_refuse_a_float32_array_instead_of_crashing():
+    X, P = np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1))
+    outs = (np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(4))
+    assert kernels.imm_update(X, P, np.ones(2), np.eye(2), *outs) == 0
+    with pytest.raises(TypeError):
+        kernels.imm_update(X.astype(np.float32), P, np.ones(2), np.eye(2), *outs)
+    with pytest.raises(TypeError):
+        kernels.mix(X, P[:, ::2], np.array([0.5, 0.5]), np.eye(2))
+
+
+def test_imm_checks_the_arrays_it_hands_the_unchecked_kernels():
+    cfg = filter_preset("imm")
+    X, P = np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)) * 100.0
+    Xn, Pn, fits, rep = imm.update(X, P, np.array([10.0, 0.0]), np.eye(2) * 50.0)
+    assert fits[0][0] == pytest.approx(100.0 / 150.0) and rep == 0
+    for z, R in ((np.array([10.0, 0.0, 0.0]), np.eye(2)), (np.array([10.0, 0.0]), np.eye(2, dtype=np.float32)),
+                 (np.array([10, 0]), np.eye(2))):
+        with pytest.raises(TypeError, match="imm.update"):
+            imm.update(X, P, z, R)
+    with pytest.raises(TypeError, match="imm.update"):
+        imm.update(X.astype(np.float32), P, np.array([10.0, 0.0]), np.eye(2))
+    Pi = imm._transitions(1 / 30, cfg, 0.0)
+    with pytest.raises(TypeError, match="imm.predict"):
+        imm.predict(X, np.asfortranarray(P[0]), (0.5, 0.5), Pi, None, cfg)
+    with pytest.raises(TypeError, match="imm.predict"):
+        imm.predict(X, P, (0.5, 0.5), Pi.T, None, cfg)                 # a transposed view
