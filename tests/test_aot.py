@@ -74,7 +74,8 @@ def _module(tmp_path: Path, text: str = SOURCE):
     return src, vars(mod)
 
 
-@pytest.mark.skipif(not HAVE_CC, reason="no C compiler to build with")
+@pytest.mark.skipif(not HAVE_CC or "MUTANT_UNDER_TEST" in os.environ,
+                    reason="no C compiler to build with, or mutation testing (two builds, ~16 s, per mutant)")
 def test_build_is_keyed_by_the_source_atomic_and_replaces_the_stale_module(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     src, ns = _module(tmp_path)
