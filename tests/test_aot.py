@@ -102,6 +102,21 @@ def test_build_is_keyed_by_the_source_atomic_and_replaces_the_stale_module(tmp_p
     assert sorted(p.name for p in cache.iterdir()) == [aot.filename(aot.module_name(src, SIGS))]   # stale gone
 
 
+@pytest.mark.skipif(not HAVE_CC or "MUTANT_UNDER_TEST" in os.environ,
+                    reason="no C compiler to build with, or mutation testing (a build, ~8 s, per mutant)")
+def test_where_the_source_directory_cannot_take_it_the_module_goes_to_the_next(tmp_path, monkeypatch):
+    """A read-only install: the first directory cannot be created (here a file stands in its
+    way, which stops root too), so the module is built into, and found in, the user cache."""
+    src, ns = _module(tmp_path)
+    (tmp_path / "blocked").write_text("a file, not a directory")
+    places = [tmp_path / "blocked" / "__pycache__", tmp_path / "cache"]
+    monkeypatch.setattr(aot, "directories", lambda source: places)
+    built = aot.build(ns, {n: ns[n] for n in ("_square", "entry")}, SIGS, src)
+    assert built is not None
+    assert [p.name for p in places[1].iterdir()] == [aot.filename(aot.module_name(src, SIGS))]
+    assert aot.find(src, SIGS) is not None
+
+
 def test_a_corrupt_or_foreign_module_file_is_not_loaded(tmp_path):
     src, _ = _module(tmp_path)
     cache = tmp_path / "__pycache__"
