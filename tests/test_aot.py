@@ -197,14 +197,55 @@ def test_imm_checks_the_arrays_it_hands_the_unchecked_kernels():
     X, P = np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)) * 100.0
     Xn, Pn, fits, rep = imm.update(X, P, np.array([10.0, 0.0]), np.eye(2) * 50.0)
     assert fits[0][0] == pytest.approx(100.0 / 150.0) and rep == 0
-    for z, R in ((np.array([10.0, 0.0, 0.0]), np.eye(2)), (np.array([10.0, 0.0]), np.eye(2, dtype=np.float32)),
-                 (np.array([10, 0]), np.eye(2))):
-        with pytest.raises(TypeError, match="imm.update"):
-            imm.update(X, P, z, R)
-    with pytest.raises(TypeError, match="imm.update"):
-        imm.update(X.astype(np.float32), P, np.array([10.0, 0.0]), np.eye(2))
+    z0, R0 = np.array([10.0, 0.0]), np.eye(2)
+    for args, named in (((X, P, np.array([10.0, 0.0, 0.0]), R0), r"z float64 \(3,\), R float64 \(2, 2\)"),
+                        ((X, P, z0, np.eye(2, dtype=np.float32)), r"R float32 \(2, 2\)$"),
+                        ((X, P, np.array([10, 0]), R0), r"z int64 \(2,\)"),
+                        ((X.astype(np.float32), P, z0, R0), r": X float32 \(2, 4\), P float64 \(2, 4, 4\), z")):
+        with pytest.raises(TypeError, match="^imm.update takes C-contiguous float64 arrays .*" + named):
+            imm.update(*args)
     Pi = imm._transitions(1 / 30, cfg, 0.0)
-    with pytest.raises(TypeError, match="imm.predict"):
+    with pytest.raises(TypeError, match=r"^imm.predict takes .*: X float64 \(2, 4\), P float64 \(4, 4\), Pi float64"):
         imm.predict(X, np.asfortranarray(P[0]), (0.5, 0.5), Pi, None, cfg)
-    with pytest.raises(TypeError, match="imm.predict"):
+    with pytest.raises(TypeError, match=r"imm.predict .* Pi float64 \(2, 2\)$"):
         imm.predict(X, P, (0.5, 0.5), Pi.T, None, cfg)                 # a transposed view
+
+
+def test_offnao_jit_chooses_the_backend(monkeypatch):
+    for value, want in ((None, "aot"), ("1", "aot"), ("", "aot"), ("jit", "jit"), ("0", "python")):
+        if value is None:
+            monkeypatch.delenv("OFFNAO_JIT", raising=False)
+        else:
+            monkeypatch.setenv("OFFNAO_JIT", value)
+        assert jit.backend() == want, value
+
+
+def test_the_module_is_looked_for_beside_the_source_then_in_the_user_cache(monkeypatch, tmp_path):
+    src = tmp_path / "pkg" / "kern.py"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert aot.directories(src) == [tmp_path / "pkg" / "__pycache__", tmp_path / "xdg" / "offnao" / "aot"]
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert aot.directories(src)[1] == tmp_path / "home" / ".cache" / "offnao" / "aot"
+
+
+def test_the_key_holds_numbas_version_without_importing_it():
+    from importlib.metadata import version
+
+    fp = aot._numba_fingerprint()
+    assert version("numba").encode() in fp
+
+
+def test_signature_codes_become_numba_types():
+    from numba import types as nt
+
+    assert aot.numba_type("f8") == nt.float64 and aot.numba_type("i8") == nt.int64
+    ro = aot.numba_type("ro3")
+    assert (ro.ndim, ro.layout, ro.mutable, ro.dtype) == (3, "C", False, nt.float64)
+    rw = aot.numba_type("rw1")
+    assert (rw.ndim, rw.mutable) == (1, True)
+    t = aot.numba_type(("rw2", "f8"))
+    assert isinstance(t, nt.BaseTuple) and tuple(t) == (aot.numba_type("rw2"), nt.float64)
+    sig = aot.signature(("ro2", "f8"), ("rw1", "i8"))
+    assert sig.args == (aot.numba_type("ro2"), nt.float64) and sig.return_type == aot.numba_type(("rw1", "i8"))
+    assert aot.signature(("f8",)).return_type == nt.int64
