@@ -6,16 +6,19 @@ Why: importing numba and loading its cached kernels was about 1 s of every comma
 (import numba 0.4 s; then, at the first cached kernel, numba's whole target context, which
 imports scipy.linalg, 0.6 s), more than the whole replay of a 2-minute log's ticks. The
 extension module imports in about 0.01 s beside numpy (docs/performance.md, "Seventh pass").
-It is the same LLVM code as the JIT's, for a generic CPU of the machine's architecture; the
-results are the same bit for bit (tests/test_kernels.py runs all three ways).
+It is numba's code for the same functions, compiled for a generic CPU of the machine's
+architecture (the JIT compiles for the host's); that the results are the same bit for bit is
+what tests/test_kernels.py checks, all three ways, not a consequence of that.
 
 The module's name holds a key: the kernels' source, their signatures, this file's ``FORMAT``,
 Python's version and platform, numpy's and numba's versions. A change of any of them looks for
 a module of another name, so a stale one is never loaded. It is kept beside the source in
 ``__pycache__`` (or in the user's cache directory where that is read-only), built in a
 temporary directory and renamed into place, so processes that build at once each rename a
-complete file and a reader never sees half of one. When the build fails (no C compiler, no
-``numba.pycc`` in a later numba), ``filters.jit`` falls back to numba's JIT.
+complete file and a reader never sees half of one (there is no lock: processes that start at
+once on a fresh machine each build it). When the build fails (no C compiler, a compiler
+without Python's headers, no ``numba.pycc`` in a later numba), ``filters.jit`` falls back to
+numba's JIT, and a marker beside the module stops later processes from trying again.
 
 numba's ahead-of-time wrappers do not check their arguments as its dispatcher does: a float32
 or non-contiguous array is read as if it were float64 and C-ordered, and can crash the process.
@@ -56,13 +59,21 @@ def _numba_fingerprint() -> bytes:
         return spec.origin.encode()
 
 
+def environment_key() -> str:
+    """What the module is built with: the build format, Python, the platform, numpy, numba."""
+    h = hashlib.sha256()
+    for part in (FORMAT, sys.version, sys.platform, platform.machine(), np.__version__):
+        h.update(str(part).encode() + b"\0")
+    h.update(_numba_fingerprint())
+    return h.hexdigest()[:10]
+
+
 def key(source: Path, signatures: dict[str, Any]) -> str:
+    """The environment's key, then the source's and the signatures' (so that a newer source
+    replaces only the modules of the same environment: venvs sharing a source tree keep theirs)."""
     h = hashlib.sha256(source.read_bytes())
-    for part in (repr(sorted(signatures.items())), FORMAT, sys.version, sys.platform, platform.machine(),
-                 np.__version__):
-        h.update(b"\0" + str(part).encode())
-    h.update(b"\0" + _numba_fingerprint())
-    return h.hexdigest()[:20]
+    h.update(b"\0" + repr(sorted(signatures.items())).encode())
+    return f"{environment_key()}_{h.hexdigest()[:12]}"
 
 
 def directories(source: Path) -> list[Path]:
@@ -104,6 +115,19 @@ def find(source: Path, signatures: dict[str, Any]) -> Optional[ModuleType]:
     return None
 
 
+def failed_before(source: Path, signatures: dict[str, Any]) -> Optional[Path]:
+    """The marker a failed build of this module left (its first line says why), if any: a
+    machine that cannot build it (a C compiler without Python's headers) would otherwise
+    repeat the ~20 s LLVM compilation that comes before the link at every start. Delete the
+    marker to try again; a change of source or environment tries again by itself."""
+    name = module_name(source, signatures)
+    for d in directories(source):
+        marker = d / (name + ".failed")
+        if marker.is_file():
+            return marker
+    return None
+
+
 def numba_type(code: str):
     """``"f8"`` a float, ``"i8"`` an integer, ``"roN"`` / ``"rwN"`` a C-ordered N-dimensional
     float64 array, read-only or writable; a tuple of codes, a tuple of those."""
@@ -123,11 +147,13 @@ def signature(args: tuple[str, ...], returns: Any = "i8"):
 
 
 def build(namespace: dict[str, Any], functions: dict[str, Callable[..., Any]],
-          signatures: dict[str, tuple[tuple[str, ...], Any]], source: Path) -> Optional[ModuleType]:
+          signatures: dict[str, tuple[tuple[str, ...], Any]], source: Path,
+          interrupted: Callable[[], bool] = lambda: False) -> Optional[ModuleType]:
     """Compile the functions in ``signatures`` (name -> (argument codes, return code)) into the
     extension module, in the first directory that can take it, and load it. The functions they
     call must be in ``functions``; they are compiled into the module with them. Returns None
-    when it cannot be built."""
+    when it cannot be built, and leaves a marker (``failed_before``) unless ``interrupted()``
+    says a signal arrived meanwhile (Ctrl-C reaches the C compiler too, and fails the link)."""
     name = module_name(source, signatures)
     try:
         import numba
@@ -157,8 +183,9 @@ def build(namespace: dict[str, Any], functions: dict[str, Callable[..., Any]],
                 cc.compile()
                 final = d / filename(name)
                 os.replace(Path(tmp) / cc.output_file, final)
-                _remove_stale(d, source, final)
-            except Exception:          # a compiler or linker error (distutils raises its own kinds)
+                _remove_stale(d, name, final)
+            except Exception as e:     # a compiler or linker error (distutils raises its own kinds)
+                _failed(d, name, e, interrupted())
                 return None
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
@@ -168,10 +195,25 @@ def build(namespace: dict[str, Any], functions: dict[str, Callable[..., Any]],
         namespace.update(saved)
 
 
-def _remove_stale(directory: Path, source: Path, keep: Path) -> None:
-    """The modules built from earlier versions of ``source`` (a process still running one
-    keeps its mapping; where the system refuses, e.g. a DLL in use, it stays)."""
-    for old in directory.glob(f"_{source.stem}_aot_*"):
+def _failed(directory: Path, name: str, error: BaseException, interrupted: bool) -> None:
+    """After a failed build: pycc's own build directory (it removes it only on success), and
+    the marker, unless a signal may have caused the failure."""
+    for leftover in Path(tempfile.gettempdir()).glob(f"pycc-build-{name}-*"):
+        shutil.rmtree(leftover, ignore_errors=True)
+    if interrupted:
+        return
+    why = " ".join(f"{type(error).__name__}: {error}".split())[:500]
+    try:
+        (directory / (name + ".failed")).write_text(why + "\n")
+    except OSError:
+        pass
+
+
+def _remove_stale(directory: Path, name: str, keep: Path) -> None:
+    """The modules (and failure markers) of earlier sources built in the same environment: the
+    name up to the source's key is the same (a process still running one keeps its mapping;
+    where the system refuses, e.g. a DLL in use, it stays)."""
+    for old in directory.glob(name[:name.rindex("_") + 1] + "*"):
         if old != keep and old.is_file():
             try:
                 old.unlink()

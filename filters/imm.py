@@ -167,8 +167,8 @@ def _fits(a, shape: tuple[int, ...]) -> bool:
 
 def _refuse(name: str, **arrays) -> None:
     bad = ", ".join(f"{k} {getattr(a, 'dtype', type(a).__name__)} {getattr(a, 'shape', '')}" for k, a in arrays.items())
-    raise TypeError(f"imm.{name} takes C-contiguous float64 arrays X (2, 4), P (2, 4, 4), and Pi (2, 2) or "
-                    f"z (2,) and R (2, 2): {bad}")
+    raise TypeError(f"imm.{name} takes C-contiguous float64 arrays X (2, 4), P (2, 4, 4), and Pi (2, 2), "
+                    f"mu (2,), odometry (3,), head (2,) or z (2,) and R (2, 2): {bad}")
 
 
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):
@@ -179,8 +179,11 @@ def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, c
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
     odo = _NONE3 if inp.dodo is None else np.array(inp.dodo, dtype=float)
     dhead = _NONE2 if inp.dhead is None else np.array(inp.dhead, dtype=float)
+    m = np.array(mu, dtype=float)
+    if m.shape != (2,) or odo.shape != (3,) or dhead.shape != (2,):
+        _refuse("predict", mu=m, odometry=odo, head=dhead)
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
-    r = _PREDICT(X, P, np.array(mu, dtype=float), Pi, float(inp.dt), float(extra), odo, dhead, packed(cfg), Xn, Pn, c)
+    r = _PREDICT(X, P, m, Pi, float(inp.dt), float(extra), odo, dhead, packed(cfg), Xn, Pn, c)
     return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0
 
 

@@ -35,7 +35,7 @@ from filters import aot
 
 def enabled(functions: dict[str, Callable[..., Any]]) -> bool:
     """Whether to compile: not switched off, not under mutation testing, nothing wrapped."""
-    if os.environ.get("OFFNAO_JIT", "1") == "0" or "MUTANT_UNDER_TEST" in os.environ:
+    if backend() == "python" or "MUTANT_UNDER_TEST" in os.environ:
         return False
     return not any(hasattr(f, "__wrapped__") for f in functions.values())
 
@@ -44,18 +44,19 @@ _HELD = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if has
 
 
 @contextlib.contextmanager
-def signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[list[int]]:
     """Python-level handlers of SIGINT, SIGTERM and SIGHUP deferred to the end of the block
-    (the main thread only; elsewhere, and for ignored or default signals, nothing changes)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+    (the main thread only; elsewhere, and for ignored or default signals, nothing changes).
+    Yields the list of the signals held so far."""
     got: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield got
+        return
     old = {s: h for s in _HELD if callable(h := signal.getsignal(s))}
     for s in old:
         signal.signal(s, lambda signum, _frame: got.append(signum))
     try:
-        yield
+        yield got
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -93,9 +94,12 @@ def compile_in(namespace: dict[str, Any], names: list[str],
     if not enabled(functions):
         return False
     sigs = {n: (tuple(a), (returns or {}).get(n, "i8")) for n, a in signatures.items()}
-    with signals_held():                    # the entry points load (or compile) here, at import
-        if sigs and backend() == "aot" and namespace.get("__file__") and _ahead_of_time(namespace, functions, sigs):
+    with signals_held() as got:             # the entry points load (or compile) here, at import
+        if sigs and backend() == "aot" and namespace.get("__file__") and _ahead_of_time(namespace, functions, sigs,
+                                                                                          lambda: bool(got)):
             return True
+        if got:                             # interrupted while building: the handler runs now, not
+            return False                    # after 20-30 s of the JIT's compilation
         import numba
 
         for n, f in functions.items():
@@ -109,9 +113,11 @@ def compile_in(namespace: dict[str, Any], names: list[str],
 
 
 def _ahead_of_time(namespace: dict[str, Any], functions: dict[str, Callable[..., Any]],
-                   sigs: dict[str, tuple[tuple[str, ...], Any]]) -> bool:
+                   sigs: dict[str, tuple[tuple[str, ...], Any]], interrupted: Callable[[], bool]) -> bool:
     source = Path(namespace["__file__"])
-    module = aot.find(source, sigs) or aot.build(namespace, functions, sigs, source)
+    module = aot.find(source, sigs)
+    if module is None and aot.failed_before(source, sigs) is None:
+        module = aot.build(namespace, functions, sigs, source, interrupted)
     if module is None:
         return False
     helpers = {n: f for n, f in functions.items() if n not in sigs}

@@ -12,6 +12,8 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
+import types
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +78,7 @@ def _module(tmp_path: Path, text: str = SOURCE):
 
 @pytest.mark.skipif(not HAVE_CC or "MUTANT_UNDER_TEST" in os.environ,
                     reason="no C compiler to build with, or mutation testing (two builds, ~16 s, per mutant)")
-def test_build_is_keyed_by_the_source_atomic_and_replaces_the_stale_module(tmp_path, monkeypatch):
+def test_build_is_keyed_by_the_source_leaves_no_temporary_and_replaces_the_stale_module(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     src, ns = _module(tmp_path)
     functions = {n: ns[n] for n in ("_square", "entry")}
@@ -115,6 +117,56 @@ def test_where_the_source_directory_cannot_take_it_the_module_goes_to_the_next(t
     assert built is not None
     assert [p.name for p in places[1].iterdir()] == [aot.filename(aot.module_name(src, SIGS))]
     assert aot.find(src, SIGS) is not None
+
+
+def test_a_failed_build_leaves_a_marker_and_is_not_repeated(tmp_path, monkeypatch):
+    """A C compiler without Python's headers fails at the link, after the whole LLVM
+    compilation: the marker stops every later start from repeating it; a failure while a
+    signal was held (Ctrl-C reaches the compiler too) leaves none."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                                 # pycc's "pending deprecation"
+        from numba.pycc import CC
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("OFFNAO_JIT", raising=False)
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
+    src, ns = _module(tmp_path)
+    functions = {n: ns[n] for n in ("_square", "entry")}
+
+    def no_headers(self):
+        os.makedirs(os.path.join(tempfile.gettempdir(), f"pycc-build-{self._basename}-x"), exist_ok=True)
+        raise RuntimeError("fatal error: Python.h: No such file or directory")
+
+    monkeypatch.setattr(CC, "compile", no_headers)
+    assert aot.build(ns, functions, SIGS, src, interrupted=lambda: True) is None
+    assert aot.failed_before(src, SIGS) is None                        # interrupted: no verdict
+    assert aot.build(ns, functions, SIGS, src) is None
+    marker = aot.failed_before(src, SIGS)
+    assert marker is not None and "Python.h" in marker.read_text()
+    name = aot.module_name(src, SIGS)
+    assert not list(Path(tempfile.gettempdir()).glob(f"pycc-build-{name}-*"))   # pycc's build directory too
+    built = []
+    monkeypatch.setattr(aot, "build", lambda *a: built.append(1))
+    assert jit.compile_in(ns, ["_square", "entry"], {"entry": SIGS["entry"][0]}) is True
+    assert ns["BACKEND"] == "jit" and built == []                      # the JIT, without trying again
+
+
+def test_a_newer_source_removes_only_the_modules_of_its_own_environment(tmp_path):
+    src, _ = _module(tmp_path)
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    name = aot.module_name(src, SIGS)
+    env, _, _ = name.rpartition("_")
+    ours_old = cache / aot.filename(env + "_0123456789ab")
+    marker_old = cache / (env + "_0123456789ab.failed")
+    other_env = cache / aot.filename("_tiny_kernels_aot_ffffffffff_0123456789ab")
+    keep = cache / aot.filename(name)
+    for p in (ours_old, marker_old, other_env, keep):
+        p.write_bytes(b"x")
+    aot._remove_stale(cache, name, keep)
+    assert sorted(p.name for p in cache.iterdir()) == sorted([other_env.name, keep.name])
 
 
 def test_a_corrupt_or_foreign_module_file_is_not_loaded(tmp_path):
@@ -205,6 +257,14 @@ def test_imm_checks_the_arrays_it_hands_the_unchecked_kernels():
         with pytest.raises(TypeError, match="^imm.update takes C-contiguous float64 arrays .*" + named):
             imm.update(*args)
     Pi = imm._transitions(1 / 30, cfg, 0.0)
+    tick = types.SimpleNamespace(dt=1 / 30, unstable=False, dodo=None, dhead=None)
+    assert imm.predict(X, P, (0.5, 0.5), Pi, tick, cfg)[4] is True
+    for mu, dodo, dhead, named in ((0.5, None, None, r"mu float64 \(\)"),
+                                   ((0.5, 0.5), (1.0, 2.0), None, r"odometry float64 \(2,\)"),
+                                   ((0.5, 0.5), None, ((0.1, 0.2),), r"head float64 \(1, 2\)")):
+        t = types.SimpleNamespace(dt=1 / 30, unstable=False, dodo=dodo, dhead=dhead)
+        with pytest.raises(TypeError, match=r"^imm.predict takes .*" + named):
+            imm.predict(X, P, mu, Pi, t, cfg)
     with pytest.raises(TypeError, match=r"^imm.predict takes .*: X float64 \(2, 4\), P float64 \(4, 4\), Pi float64"):
         imm.predict(X, np.asfortranarray(P[0]), (0.5, 0.5), Pi, None, cfg)
     with pytest.raises(TypeError, match=r"imm.predict .* Pi float64 \(2, 2\)$"):
@@ -232,8 +292,12 @@ def test_the_module_is_looked_for_beside_the_source_then_in_the_user_cache(monke
 def test_the_key_holds_numbas_version_without_importing_it():
     from importlib.metadata import version
 
-    fp = aot._numba_fingerprint()
-    assert version("numba").encode() in fp
+    code = ("import sys, json; from filters import aot; fp = aot._numba_fingerprint(); "
+            "print(json.dumps([fp.decode(), 'numba' in sys.modules]))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OFFNAO_JIT": "0"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    fp, imported = json.loads(p.stdout)
+    assert version("numba") in fp and imported is False
 
 
 def test_signature_codes_become_numba_types():
@@ -249,3 +313,36 @@ def test_signature_codes_become_numba_types():
     sig = aot.signature(("ro2", "f8"), ("rw1", "i8"))
     assert sig.args == (aot.numba_type("ro2"), nt.float64) and sig.return_type == aot.numba_type(("rw1", "i8"))
     assert aot.signature(("f8",)).return_type == nt.int64
+
+
+def test_a_signal_during_the_build_is_handled_at_once_not_after_the_jit(tmp_path, monkeypatch):
+    """Ctrl-C while the module builds: the build fails (the compiler got the signal too), and
+    the handler runs when the loading ends, without 20-30 s of JIT compilation first."""
+    import signal
+
+    class Stop(Exception):
+        pass
+
+    def stop(signum, _frame):
+        raise Stop(signum)
+
+    monkeypatch.delenv("OFFNAO_JIT", raising=False)
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
+    src, ns = _module(tmp_path)
+    original = ns["entry"]
+
+    def interrupted_build(namespace, functions, sigs, source, interrupted):
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert interrupted() is True                                    # held, and seen by the build
+        return None
+
+    monkeypatch.setattr(aot, "find", lambda *a: None)
+    monkeypatch.setattr(aot, "failed_before", lambda *a: None)
+    monkeypatch.setattr(aot, "build", interrupted_build)
+    before = signal.signal(signal.SIGTERM, stop)
+    try:
+        with pytest.raises(Stop):
+            jit.compile_in(ns, ["_square", "entry"], {"entry": SIGS["entry"][0]})
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    assert ns["BACKEND"] == "python" and ns["entry"] is original      # no JIT compilation ran

@@ -302,7 +302,7 @@ def test_compiled_and_uncompiled_kernels_agree_bit_for_bit():
     """One implementation: numba must not change a bit (no fast-math, no reassociation), ahead
     of time or by the JIT, so OFFNAO_JIT=0, and mutation testing, run exactly what a replay runs."""
     ahead, on, off = _run("1"), _run("jit"), _run("0")
-    assert (ahead[0] in ("aot", "jit"), on[0], off[0]) == (True, "jit", "python")
+    assert (ahead[0], on[0], off[0]) == ("aot" if shutil.which("cc") else "jit", "jit", "python")
     assert len(on[1]) == 600
     assert on[1] == off[1]
     assert ahead[1] == on[1]
