@@ -47,6 +47,12 @@ FORMAT = 1                       # bump when the way the module is built changes
 _F8 = np.dtype(np.float64)
 
 
+def c_float64(x: Any) -> bool:
+    """Whether ``x`` is what the compiled code reads an array argument as: a C-contiguous
+    float64 ndarray (its dimensions and shape are the caller's to check)."""
+    return isinstance(x, np.ndarray) and x.dtype == _F8 and x.flags.c_contiguous
+
+
 def _numba_fingerprint() -> bytes:
     """numba's version file, found without importing numba (importlib.metadata takes 0.05 s)."""
     spec = importlib.util.find_spec("numba")
@@ -234,8 +240,7 @@ def guarded(name: str, raw: Callable[..., Any], args: tuple[str, ...]) -> Callab
             raise TypeError(f"{name}() takes {count} arguments ({len(a)} given)")
         for i, ndim, written in arrays:
             x = a[i]
-            if not (isinstance(x, np.ndarray) and x.dtype == _F8 and x.ndim == ndim and x.flags.c_contiguous
-                    and (x.flags.writeable or not written)):
+            if not (c_float64(x) and x.ndim == ndim and (x.flags.writeable or not written)):
                 kind = "writable " if written else ""
                 raise TypeError(f"{name}: argument {i + 1} must be a {kind}C-contiguous float64 array of "
                                 f"{ndim} dimensions, not {_describe(x)}")

@@ -40,7 +40,7 @@ from typing import Optional
 import msgspec
 import numpy as np
 
-from filters import kernels, ukf
+from filters import aot, kernels, ukf
 from filters.config import FilterConfig
 from filters.models import (
     TickInputs,
@@ -155,14 +155,13 @@ _NONE2 = _ro(np.zeros(2))
 _NONE3 = _ro(np.zeros(3))
 
 
-_F8 = np.dtype(np.float64)
 # the kernels compiled ahead of time check none of their arguments (filters.aot): these calls
 # check the arrays they are given, and make the others
 _PREDICT, _UPDATE = kernels.UNCHECKED["imm_predict"], kernels.UNCHECKED["imm_update"]
 
 
 def _fits(a, shape: tuple[int, ...]) -> bool:
-    return type(a) is np.ndarray and a.shape == shape and a.dtype == _F8 and a.flags.c_contiguous
+    return aot.c_float64(a) and a.shape == shape
 
 
 def _refuse(name: str, **arrays) -> None:

@@ -10,7 +10,9 @@ import sys
 # CPython's 700 container allocations it ran ~410 times in a replay of the bench's match2 (11,073
 # ticks, each allocating its records, states and numpy arrays), each pass walking the young
 # objects, and its full passes walking numba's and LLVM's hundred thousand objects: 10-15 % of
-# the command (docs/performance.md, "Sixth pass"). None of it is cyclic garbage: after that
+# the command (docs/performance.md, "Sixth pass"; with the kernels built ahead of time numba
+# is not loaded and a command holds ~27,000 objects after its imports, but the JIT fallback
+# still loads it). None of it is cyclic garbage: after that
 # replay with the collector off, gc.collect() found 0 unreachable objects. At 50,000 it runs a
 # few times per replay; cyclic garbage, if any, waits for a young pass (50,000 net allocations)
 # or, once it has survived one, for an older generation's pass: bounded, and the peak RSS did
