@@ -15,6 +15,7 @@ means the report gives no number and says why we chose this one.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 from replay.core.params import param, validate
 
@@ -156,7 +157,13 @@ class FilterConfig:
         validate(self, "filters")
 
     def stances_unstable(self) -> frozenset[str]:
-        return frozenset(s for s in self.unstable_stances.split(",") if s)
+        return _stance_set(self.unstable_stances)
+
+
+@lru_cache(maxsize=16)
+def _stance_set(stances: str) -> frozenset[str]:
+    """The comma-separated stances as a set, once per string: it is asked every tick."""
+    return frozenset(s for s in stances.split(",") if s)
 
 
 def filter_preset(name: str = "physical") -> FilterConfig:

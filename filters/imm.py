@@ -22,7 +22,7 @@ the reported mode changes only through that transition model. The reported mode 
 probable one; its probability is ``BallEstimate.mode_probability``.
 
 Lost and found, as in ``filters.ball`` but with the IMM's own rules: a detection outside
-every model's gate is an outlier. The gate (``_inside``) weighs the ball's likelihood against
+every model's gate is an outlier. The gate (``_weigh``) weighs the ball's likelihood against
 the false positives' density, so that a long-unseen ball's grown covariance cannot swallow a
 false positive; ``gate_reinit_frames`` consecutive agreeing outliers then re-initialise (a ball moved
 while unseen, passing close or behind the robot: found again within those frames), with the
@@ -110,9 +110,17 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     (b, a) / (a + b); so Pi(dt1) Pi(dt2) = Pi(dt1 + dt2) and a dropped frame changes nothing."""
     a = cfg.imm_stopped_rate_per_s if speed < cfg.stopped_mm_s else cfg.imm_stop_rate_per_s
     b = cfg.imm_own_kick_rate_per_s if own_kick else cfg.imm_kick_rate_per_s
+    return _chain(dt, a, b)
+
+
+@lru_cache(maxsize=64)
+def _chain(dt: float, a: float, b: float) -> np.ndarray:
+    """``_transitions``' matrix for the rates (a, b), once per (dt, a, b): a log's frame
+    intervals repeat, and building it was ~1.3 us of a ~40 us tick (docs/performance.md,
+    "Eighth pass"). Read-only, as it is shared."""
     pm, ps = b / (a + b), a / (a + b)
     e = math.exp(-(a + b) * dt)
-    return np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]])
+    return _ro(np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]]))
 
 
 @lru_cache(maxsize=32)
@@ -197,21 +205,29 @@ def update(X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
     return Xn, Pn, [(m2_0, ll_0), (m2_1, ll_1)], repairs
 
 
-def _inside(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> bool:
-    """The gate: within ``gate_chi2`` of a model, and more likely the ball than a false
+def _weigh(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> tuple[bool, tuple[float, float]]:
+    """Whether a detection is inside the gate, and mu after it (``mu`` unchanged when it is
+    not): mu_j proportional to mu_j N(y_j; 0, S_j), the innovation likelihoods.
+
+    The gate: within ``gate_chi2`` of a model, and more likely the ball than a false
     positive. The false positives' density ``imm_clutter_per_m2`` is flat; the ball's is the
     mixture sum_j mu_j N(y_j; 0, S_j), so the wider S (a ball unseen for long) the closer a
     detection must be (at sd 50 mm the chi-square gate decides, at sd 900 mm a detection beyond
     ~3.5 sd is a false positive), and an improbable model with a huge S (the moving model of a
-    still ball unseen for seconds) cannot catch one (docs/filters.md)."""
-    if not any(m2 <= cfg.gate_chi2 for m2, _ in fits):
-        return False
-    logs = [math.log(max(m, 1e-300)) + ln for m, (_, ln) in zip(mu, fits)]
-    top = max(logs)
+    still ball unseen for seconds) cannot catch one (docs/filters.md). The two models written
+    out: this is every detection's arithmetic (docs/performance.md, "Eighth pass")."""
+    (m2_0, ll_0), (m2_1, ll_1) = fits
+    if not (m2_0 <= cfg.gate_chi2 or m2_1 <= cfg.gate_chi2):
+        return False, mu
+    log_0 = math.log(max(mu[0], 1e-300)) + ll_0
+    log_1 = math.log(max(mu[1], 1e-300)) + ll_1
+    top = max(log_0, log_1)
     if not math.isfinite(top):
-        return False
-    log_ball = top + math.log(sum(math.exp(v - top) for v in logs))
-    return log_ball >= math.log(cfg.imm_clutter_per_m2) + math.log(1e-6)     # per mm^2
+        return False, mu
+    e_0, e_1 = math.exp(log_0 - top), math.exp(log_1 - top)
+    if top + math.log(e_0 + e_1) < math.log(cfg.imm_clutter_per_m2) + math.log(1e-6):      # per mm^2
+        return False, mu
+    return True, (e_0 / (e_0 + e_1), e_1 / (e_0 + e_1))
 
 
 def _carry(c: np.ndarray, cP: np.ndarray, inp, cfg: FilterConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -262,12 +278,9 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
         if obs is not None:
             z, R = obs
             post_x, post_P, fits, rep = update(x, P, z, R)
-            if _inside(fits, mu, cfg):
-                logs = [math.log(max(m, 1e-300)) + f[1] for m, f in zip(mu, fits)]
-                top = max(logs)
-                if math.isfinite(top):
-                    e = [math.exp(v - top) for v in logs]
-                    mu = (e[0] / (e[0] + e[1]), e[1] / (e[0] + e[1]))
+            inside, weighed = _weigh(fits, mu, cfg)
+            if inside:
+                mu = weighed
                 x, P, used, repairs = post_x, post_P, True, repairs + rep
                 outliers, cand, cand_P, tentative = 0, None, None, False
             elif prev.tentative or replaced:
@@ -327,10 +340,12 @@ def estimate(tick: Tick, st: ImmState, cfg: Optional[FilterConfig] = None) -> r.
     if cfg is not None and cfg.imm_combined_position:        # the IMM's output: mixture of both models
         a, b = st.mu
         x, y = a * xm[0] + b * xs[0], a * xm[1] + b * xs[1]
-        d0, d1 = (xm[0] - x, xm[1] - y), (xs[0] - x, xs[1] - y)
-        C = [[a * (Pm[i][k] + d0[i] * d0[k]) + b * (Ps[i][k] + d1[i] * d1[k]) for k in range(2)] for i in range(2)]
-        off = 0.5 * (C[0][1] + C[1][0])
-        cov = [[C[0][0], off], [off, C[1][1]]]                # symmetrised: (C + C^T) / 2
+        d0x, d0y, d1x, d1y = xm[0] - x, xm[1] - y, xs[0] - x, xs[1] - y
+        # C[i][k] = a (Pm[i][k] + d0[i] d0[k]) + b (Ps[i][k] + d1[i] d1[k]), symmetrised: (C + C^T) / 2
+        off = 0.5 * ((a * (Pm[0][1] + d0x * d0y) + b * (Ps[0][1] + d1x * d1y))
+                     + (a * (Pm[1][0] + d0y * d0x) + b * (Ps[1][0] + d1y * d1x)))
+        cov = [[a * (Pm[0][0] + d0x * d0x) + b * (Ps[0][0] + d1x * d1x), off],
+               [off, a * (Pm[1][1] + d0y * d0y) + b * (Ps[1][1] + d1y * d1y)]]
     fx, fy = to_field(x, y, px, py, pth)
     w = mode_weight_of(xm[2], xm[3], Pm[2][2], Pm[2][3], Pm[3][3])
     return r.BallEstimate(frame=tick.frame, mode=st.mode, weight=w, x_mm=x, y_mm=y, vx_mm_s=vx, vy_mm_s=vy, cov=cov,

@@ -70,10 +70,9 @@ def observation(vision: r.VisionBall, head_speed: float, cfg: FilterConfig, extr
         return None
     sd = (cfg.sigma_d_frac + extra_sd_frac) * d + cfg.sigma_d_mm
     sh = cfg.sigma_h_rad + (cfg.head_blur_s * head_speed if cfg.head_compensation else 0.0)
-    R = polar_cov(d, h, sd, sh)
-    R[0, 0] += cfg.r_floor_mm2
-    R[1, 1] += cfg.r_floor_mm2
-    return np.array(polar_to_xy(d, h)), R
+    xx, xy, yy = polar_cov3(d, h, sd, sh)
+    floor = cfg.r_floor_mm2
+    return np.array(polar_to_xy(d, h)), np.array([[xx + floor, xy], [xy, yy + floor]])
 
 
 def head_inflation(px: float, py: float, dyaw: float, dpitch: float,

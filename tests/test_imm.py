@@ -197,5 +197,5 @@ def test_an_improbable_wide_model_cannot_catch_a_false_positive():
     z, R = observation(ticks[120].vision, 0.0, IMM)
     _, _, fits, _ = imm.update(s.x, s.P, z, R)
     assert fits[imm.MOVING][0] <= IMM.gate_chi2                      # inside the moving model's chi-square gate
-    assert imm._inside(fits, (1.0, 0.0), IMM)                         # the moving model alone would take it
-    assert not imm._inside(fits, (0.0, 1.0), IMM)
+    assert imm._weigh(fits, (1.0, 0.0), IMM)[0]                         # the moving model alone would take it
+    assert not imm._weigh(fits, (0.0, 1.0), IMM)[0]
