@@ -212,7 +212,7 @@ class _Summaries(SeekingReader):
         return summary
 
 
-_OK, _SKIP, _UNKNOWN, _MISMATCH = range(4)  # what a channel's messages become (LogReader._plan)
+_OK, _SKIP, _UNKNOWN, _MISMATCH, _DEFER = range(5)  # what a channel's messages become (LogReader._plan)
 
 
 def _fast_default() -> bool:
@@ -237,8 +237,13 @@ class LogReader:
     def __init__(self, path: PathLike, *, topics: Optional[Iterable[str]] = None,
                  robots: Optional[Iterable[int]] = None, start_ns: Optional[int] = None,
                  end_ns: Optional[int] = None, reorder_window: int = 4096,
-                 fast: Optional[bool] = None, select: Optional[Callable[[str], bool]] = None) -> None:
+                 fast: Optional[bool] = None, select: Optional[Callable[[str], bool]] = None,
+                 deferred: Optional[Callable[[str], bool]] = None) -> None:
         self.path = str(path)
+        # topics whose messages the lean path hands over undecoded (``record`` None, ``data``
+        # the message's bytes, status "ok"); ``decoded`` decodes one later, counted as if read
+        self.deferred = deferred
+        self._late: dict[str, Callable[[bytes], r.Record]] = {}
         self.topics = set(topics) if topics is not None else None
         self.robots = set(robots) if robots is not None else None
         self.select = select
@@ -471,6 +476,9 @@ class LogReader:
         dec = _DECODERS.get(rtype)
         if dec is None:
             dec = _DECODERS[rtype] = msgspec.json.Decoder(rtype)
+        if self.deferred is not None and self.deferred(topic):
+            self._late[topic] = dec.decode
+            return (_DEFER, topic, robot, name, dec.decode, "", "")
         return (_OK, topic, robot, name, dec.decode, "", "")
 
     def _batch(self, data: bytes, items: list) -> list[LogMessage]:
@@ -483,7 +491,7 @@ class LogReader:
         schemas, channels, plans = self._schemas, self._channels, self._plans
         lo = -1 if self._start is None else self._start      # log times are u64: -1 keeps all
         hi = 1 << 64 if self.end_ns is None else self.end_ns
-        ok, skipped, unknown = _OK, _SKIP, _UNKNOWN
+        ok, skipped, unknown, defer = _OK, _SKIP, _UNKNOWN, _DEFER
         latest = self._latest
         late = 0
         unpack = fastmcap.MESSAGE_FIELDS.unpack_from
@@ -525,6 +533,11 @@ class LogReader:
                     append(make(topic, t, arg(view[a:b]), "ok", robot, name))
                 except (msgspec.DecodeError, RecursionError) as e:  # ValidationError included
                     append(self._failed(e, topic, t, robot, name, data[a:b]))
+            elif kind == defer:
+                if t > _MAX_TIME_NS:
+                    append(self._too_late(topic, t, robot, name))
+                    continue
+                append(make(topic, t, None, "ok", robot, name, data=data[a:b]))
             elif kind == unknown:
                 stats.unknown_topics[topic] = stats.unknown_topics.get(topic, 0) + 1
                 append(make(topic, t, None, "unknown", robot, name, data=data[a:b], schema_data=arg,
@@ -694,6 +707,18 @@ class LogReader:
         self._invalid(problem)
         return LogMessage(topic=topic, log_time_ns=t, record=None, status="invalid", robot=robot,
                           schema_name=name, problem=problem)
+
+    def decoded(self, msg: LogMessage) -> Optional[r.Record]:
+        """The record of a message handed over undecoded (``deferred``), or None when it does
+        not decode: then it is counted (``stats.invalid``, its problem) exactly as if it had
+        failed while being read."""
+        if msg.record is not None:
+            return msg.record
+        try:
+            return self._late[msg.topic](msg.data)
+        except (msgspec.DecodeError, RecursionError) as e:
+            self._failed(e, msg.topic, msg.log_time_ns, msg.robot, msg.schema_name, msg.data)
+            return None
 
     def __iter__(self) -> Iterator[LogMessage]:
         # Messages wait in ``buf`` while they come in log-time order (the common case; the

@@ -87,6 +87,16 @@ def same_encoding(logged: Any, ours: Any) -> bool:
         return False
 
 
+def encodes_as(ours: Any, data: bytes) -> bool:
+    """Whether a recomputed record would be logged as exactly ``data``, a logged message's
+    bytes: then that message, decoded, equals ``ours`` field by field (the replayer takes
+    ``ours`` for it and does not decode it; docs/performance.md, "Eighth pass")."""
+    try:
+        return _ENCODE(ours) == data
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
 def check(results: Iterable[TickResult]) -> CheckReport:
     rep = CheckReport()
     for res in results:
@@ -99,7 +109,7 @@ def check(results: Iterable[TickResult]) -> CheckReport:
                     rep.missing_logged[topic] += 1
                 continue
             rep.compared[topic] += 1
-            if same_encoding(logged, ours):
+            if logged is ours or same_encoding(logged, ours):   # "is": the replayer matched the bytes
                 continue
             d = first_difference(logged, ours)
             if d:

@@ -24,14 +24,16 @@ import msgspec
 
 from replay.core import records as r
 from replay.core import topics as tp
-from replay.core.outputs import Outputs, TickResult
+from replay.core.outputs import OUTPUT_PAIRS, Outputs, TickResult
 from replay.core.tick import Tick
 from replay.io.reader import LogMessage, LogReader, PathLike, ReadStats
+from replay.loop.compare import encodes_as
 from replay.loop.held import HeldWorld
 
 TEAM_MODES = ("logged", "recomputed")
 TRUTH_MODES = ("all", "own")
 _OUT_FIELDS = {"ball": "logged_ball", "team_ball": "logged_team_ball", "behaviour": "logged_decision"}
+_OUR_FIELDS = {logged: ours for _, ours, logged in OUTPUT_PAIRS}    # logged_ball -> ball, ...
 # what the replayer does with a topic's messages (Replayer._route)
 _SKIP, _INPUT, _VISION, _OUTPUT = "skip", "input", "vision", "output"
 
@@ -105,8 +107,11 @@ class Replayer:
             self.checkpoints = []
             self.warnings = ReplayWarnings()
         # the reader drops what no stepped robot needs, unless a tap sees every message
+        # and hands over the logged outputs undecoded: most equal the recomputed ones byte for
+        # byte, and need no decoding (``_logged``)
         reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None,
-                           select=self._reads if tap is None and not self._steps_all() else None)
+                           select=self._reads if tap is None and not self._steps_all() else None,
+                           deferred=self._is_output if tap is None else None)
         self.warnings.read = reader.stats
         world, states = cp.world, dict(cp.states)
         history = {k: deque(v, maxlen=64) for k, v in cp.packets.items()}
@@ -125,7 +130,7 @@ class Replayer:
                     continue
                 if tap is not None:
                     tap(group)
-                world, results = self._process(group, world, states, history)
+                world, results = self._process(group, world, states, history, reader)
                 group = []
                 last_time = t
                 for res in results:
@@ -154,7 +159,7 @@ class Replayer:
         yield None
 
     def _process(self, group: list[LogMessage], world: HeldWorld, states: dict[int, Any],
-                 history: dict[int, deque]) -> tuple[HeldWorld, list[TickResult]]:
+                 history: dict[int, deque], reader: LogReader) -> tuple[HeldWorld, list[TickResult]]:
         visions: list[LogMessage] = []
         outputs: list[tuple[LogMessage, str]] = []
         inputs: list = []
@@ -194,15 +199,33 @@ class Replayer:
         for msg, name in outputs:
             k = used.get((msg.robot, name), 0)
             slots = by_robot.get(msg.robot, [])
-            if k < len(slots):
+            record = self._logged(msg, name, stepped[slots[k]][1] if k < len(slots) else None, reader)
+            if record is not None and k < len(slots):
                 used[(msg.robot, name)] = k + 1
-                logged.setdefault(slots[k], {})[name] = msg.record
+                logged.setdefault(slots[k], {})[name] = record
         keep = self.robots
         truth_ball, truth_robots = world.truth_ball, world.truth_robots
         return world, [TickResult(tick=tick, outputs=out, truth_ball=truth_ball, truth_robots=truth_robots,
                                   images=held.images, their_ball=held.their_ball, their_motion=held.their_motion,
                                   **logged.get(i, {}))
                        for i, (tick, out, held) in enumerate(stepped) if keep is None or tick.robot in keep]
+
+    @staticmethod
+    def _logged(msg: LogMessage, name: str, out: Optional[Outputs], reader: LogReader) -> Optional[Any]:
+        """A logged output's record. One the reader handed over undecoded (``deferred``) is
+        the recomputed output itself when its bytes are that output's encoding (so ``check``
+        finds it equal without a walk); otherwise it is decoded now, and one that fails
+        counts in the read statistics and is not there, as if it had failed while read."""
+        if msg.record is not None:
+            return msg.record
+        ours = getattr(out, _OUR_FIELDS[name]) if out is not None else None
+        if ours is not None and encodes_as(ours, msg.data):
+            return ours
+        return reader.decoded(msg)
+
+    def _is_output(self, topic: str) -> bool:
+        info = self._info(topic)
+        return info is not None and info.kind == "output"
 
     def _route(self, topic: str) -> tuple[str, Optional[str]]:
         """What ``_process`` does with a topic's messages, decided once per topic: skip them,
