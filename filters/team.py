@@ -104,15 +104,18 @@ def team_packet(tick: Tick, own: r.BallEstimate, state: Optional[TeamState],
 def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
               cfg: FilterConfig) -> tuple[TeamState, r.TeamBall]:
     now = tick.time_ns
-    latest = {h.packet.sender: h for h in (state.held if state is not None else ())}
-    for p in tick.team_rx:                      # arrival order; each arrived by this tick
-        if p.sender == tick.robot:
-            continue
-        sent = min(p.sent_ns, now)
-        old = latest.get(p.sender)
-        if old is None or sent >= old.sent_ns:
-            latest[p.sender] = Held(p, sent)
-    kept = tuple(latest[s] for s in sorted(latest) if (now - latest[s].sent_ns) * 1e-9 <= cfg.team_max_age_s)
+    held = state.held if state is not None else ()
+    if tick.team_rx:
+        latest = {h.packet.sender: h for h in held}
+        for p in tick.team_rx:                  # arrival order; each arrived by this tick
+            if p.sender == tick.robot:
+                continue
+            sent = min(p.sent_ns, now)
+            old = latest.get(p.sender)
+            if old is None or sent >= old.sent_ns:
+                latest[p.sender] = Held(p, sent)
+        held = tuple(latest[s] for s in sorted(latest))
+    kept = tuple(h for h in held if (now - h.sent_ns) * 1e-9 <= cfg.team_max_age_s)     # held is by sender
     seen_ns = _own_seen_ns(state, tick, own)
 
     terms: list[tuple[int, float, float, float]] = []

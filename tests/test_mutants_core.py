@@ -296,6 +296,8 @@ def test_first_difference_compares_raw_values_as_they_are():
 # number of rows of three, must each be refused) and 8 (the message lists at most 4 row lengths).
 @pytest.mark.parametrize("cov, text", [
     ([[1.0, 0.0, 0.0], [0.0, 1.0], [0.0, 0.0, 1.0]], "cov must be 3x3, not 3 rows of [3, 2, 3]"),
+    ([[1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "cov must be 3x3, not 3 rows of [2, 3, 3]"),
+    ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0, 0.0]], "cov must be 3x3, not 3 rows of [3, 3, 4]"),
     ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], "cov must be 3x3, not 2 rows of [3, 3]"),
     ([[1.0, 0.0, 0.0, 0.0]] * 4, "cov must be 3x3, not 4 rows of [4, 4, 4, 4]"),
     ([[0.0] * n for n in (1, 2, 3, 4, 5, 6)], "cov must be 3x3, not 6 rows of [1, 2, 3, 4]"),

@@ -146,3 +146,18 @@ def test_a_ball_unseen_for_5_s_loses_its_weight_and_is_broadcast_uncertain():
     assert pk.ball_var_mm2 == pytest.approx(2000.0 + CFG.team_age_var_mm2_s * 5.0)
     # a ball seen this tick goes out with its filter variance alone
     assert team_packet(tick, seen, team_step(st_, tick, seen, CFG)[0], CFG).ball_var_mm2 == pytest.approx(2000.0)
+
+
+def test_held_packets_are_kept_by_sender_whatever_order_they_arrive_in():
+    """TeamState.held is sorted by sender (the fusion sums in that order, so the same packets
+    give the same bits however they arrived), and a tick with nothing received keeps them."""
+    own = est(0.0, 0.0, valid=False)
+    st_, _ = team_step(None, tk(rx=[pkt(4, 1.0, 0.0, 100.0), pkt(2, 2.0, 0.0, 100.0)]), own, CFG)
+    assert [p.sender for p in st_.packets] == [2, 4]
+    st_, _ = team_step(st_, tk(t_ns=10 * S + 1, rx=[pkt(3, 3.0, 0.0, 100.0)]), own, CFG)
+    assert [p.sender for p in st_.packets] == [2, 3, 4]
+    st2, tb = team_step(st_, tk(t_ns=10 * S + 2), own, CFG)
+    assert st2.packets == st_.packets and tb.contributors == [2, 3, 4]
+    _, tb2 = team_step(None, tk(t_ns=10 * S + 2, rx=[pkt(3, 3.0, 0.0, 100.0), pkt(4, 1.0, 0.0, 100.0),
+                                                    pkt(2, 2.0, 0.0, 100.0)]), own, CFG)
+    assert (tb2.x_mm, tb2.var_mm2) == (tb.x_mm, tb.var_mm2)

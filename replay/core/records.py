@@ -84,7 +84,8 @@ class RobotPose(Record, frozen=True):
     def __post_init__(self) -> None:
         # decoding a log turns this into an invalid message (counted, reported), not a crash
         # or a silent 0 in the team ball's variance further on
-        if len(self.cov) != 3 or any(len(row) != 3 for row in self.cov):
+        c = self.cov          # every row, written out: a generator here was ~1 us of every tick's read
+        if len(c) != 3 or len(c[0]) != 3 or len(c[1]) != 3 or len(c[2]) != 3:
             raise ValueError(f"cov must be 3x3, not {len(self.cov)} rows of {[len(row) for row in self.cov][:4]}")
 
 
