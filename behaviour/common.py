@@ -10,7 +10,7 @@ import msgspec
 
 from behaviour.config import BehaviourConfig
 from behaviour.intercept import Intercept
-from behaviour.localise import localised, pose_sd
+from behaviour.localise import is_localised, localised, pose_sd
 from behaviour.striker import StrikerMemory
 from replay.core.geometry import to_robot
 from replay.core.records import BallEstimate, GoalieDecision, HeadCommand, TeamBall, WalkCommand
@@ -55,23 +55,26 @@ class GoalieMemory(msgspec.Struct, frozen=True):
 class View:
     """The tick's inputs as the rules use them (computed once per tick)."""
 
-    __slots__ = ("now", "px", "py", "pth", "pose_ok", "pos_sd", "theta_sd", "loc", "loc_why",
+    __slots__ = ("now", "px", "py", "pth", "pose_ok", "pos_sd", "theta_sd", "loc", "_cfg",
                  "stance", "source", "rx", "ry", "fx", "fy", "vx", "vy", "dist", "bearing",
                  "seen", "stationary", "moving", "frames_unseen", "own")
 
     def __init__(self, tick: Tick, ball: BallEstimate, team: TeamBall, cfg: BehaviourConfig):
+        # (the finiteness tests are written out, not generators: this runs every goalie tick)
         self.now = tick.time_ns
+        self._cfg = cfg
         p = tick.pose
-        if p is not None and all(math.isfinite(v) for v in (p.x_mm, p.y_mm, p.theta_rad)):
+        isfinite = math.isfinite
+        if p is not None and isfinite(p.x_mm) and isfinite(p.y_mm) and isfinite(p.theta_rad):
             self.px, self.py, self.pth, self.pose_ok = float(p.x_mm), float(p.y_mm), float(p.theta_rad), True
             self.pos_sd, self.theta_sd = pose_sd(p)
         else:   # no pose: not localised, at the centre of our goal facing the field
             self.px, self.py, self.pth, self.pose_ok = cfg.goal_line_x_mm, 0.0, 0.0, False
             self.pos_sd, self.theta_sd = math.inf, math.inf
-        self.loc, self.loc_why = localised(cfg, self.pos_sd, self.theta_sd)
+        self.loc = is_localised(cfg, self.pos_sd, self.theta_sd)
         self.stance = tick.motion.stance if tick.motion is not None else None
-        ok = ball.valid and all(math.isfinite(v) for v in (
-            ball.x_mm, ball.y_mm, ball.vx_mm_s, ball.vy_mm_s, ball.field_x_mm, ball.field_y_mm))
+        ok = (ball.valid and isfinite(ball.x_mm) and isfinite(ball.y_mm) and isfinite(ball.vx_mm_s)
+              and isfinite(ball.vy_mm_s) and isfinite(ball.field_x_mm) and isfinite(ball.field_y_mm))
         self.seen = bool(ok and ball.seen)
         self.frames_unseen = ball.frames_since_seen if ok else max(ball.frames_since_seen, cfg.not_seen_while_frames)
         self.stationary = bool(ok and ball.mode == "stationary")
@@ -96,6 +99,11 @@ class View:
             self.rx = self.ry = self.fx = self.fy = 0.0
         self.dist = math.hypot(self.rx, self.ry)
         self.bearing = math.atan2(self.ry, self.rx) if self.source else 0.0
+
+    @property
+    def loc_why(self) -> str:
+        """Why the goalie is localised or not, in words (only a localise decision says it)."""
+        return localised(self._cfg, self.pos_sd, self.theta_sd)[1]
 
 
 def clamp_yaw(a: float) -> float:

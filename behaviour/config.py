@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 from replay.core.field import FIELDS, FieldGeometry
 from replay.core.params import param, validate
@@ -153,67 +154,68 @@ class BehaviourConfig:
                 raise ValueError(f"behaviour.{lo} = {a:g} must not exceed behaviour.{hi} = {b:g}{why}")
 
     # ------------------------------------------------------------ derived from the field
-    @property
+    # (cached: the config is frozen, and the goalie asks for these several times a tick)
+    @cached_property
     def geometry(self) -> FieldGeometry:
         return FIELDS[self.field]
 
-    @property
+    @cached_property
     def goal_line_x_mm(self) -> float:
         """Our goal line (x < 0)."""
         return self.geometry.goal_x_mm
 
-    @property
+    @cached_property
     def goal_post_y_mm(self) -> float:
         """The posts' inner edges at y = +-this."""
         return self.geometry.goal_post_y_mm
 
-    @property
+    @cached_property
     def box_depth_mm(self) -> float:
         return self.geometry.box_depth_mm
 
-    @property
+    @cached_property
     def box_half_width_mm(self) -> float:
         return self.geometry.box_width_mm / 2
 
-    @property
+    @cached_property
     def field_post_y_mm(self) -> float:
         """§4.1.4's first rule: the posts with an error margin."""
         return self.goal_post_y_mm + self.field_post_margin_mm
 
-    @property
+    @cached_property
     def centre_target_x_mm(self) -> float:
         return self.goal_line_x_mm + self.centre_target_dx_mm
 
-    @property
+    @cached_property
     def centre_target_y_mm(self) -> float:
         return 0.0
 
-    @property
+    @cached_property
     def left_target_x_mm(self) -> float:
         return self.goal_line_x_mm + self.side_target_dx_mm
 
-    @property
+    @cached_property
     def left_target_y_mm(self) -> float:
         return self.side_target_abs_y_mm
 
-    @property
+    @cached_property
     def right_target_x_mm(self) -> float:
         return self.goal_line_x_mm + self.side_target_dx_mm
 
-    @property
+    @cached_property
     def right_target_y_mm(self) -> float:
         return -self.side_target_abs_y_mm
 
-    @property
+    @cached_property
     def attack_box_x_mm(self) -> float:
         return self.goal_line_x_mm + self.attack_box_dx_mm
 
-    @property
+    @cached_property
     def target_goal_x_mm(self) -> float:
         """The opponent goal's centre, where the goalie's clearances aim (§4.1.5)."""
         return -self.goal_line_x_mm
 
-    @property
+    @cached_property
     def target_goal_y_mm(self) -> float:
         return 0.0
 

@@ -24,9 +24,14 @@ def pose_sd(pose: Optional[RobotPose]) -> tuple[float, float]:
     return math.sqrt(vxy), math.sqrt(vt)
 
 
-def localised(cfg: BehaviourConfig, pos_sd: float, theta_sd: float) -> tuple[bool, str]:
+def is_localised(cfg: BehaviourConfig, pos_sd: float, theta_sd: float) -> bool:
     """Footnote 1 of §4.1.3: localised from the variance in position and heading."""
-    ok = pos_sd < cfg.localised_pos_sd_mm and theta_sd < cfg.localised_theta_sd_rad
+    return pos_sd < cfg.localised_pos_sd_mm and theta_sd < cfg.localised_theta_sd_rad
+
+
+def localised(cfg: BehaviourConfig, pos_sd: float, theta_sd: float) -> tuple[bool, str]:
+    """``is_localised``, and why, in words."""
+    ok = is_localised(cfg, pos_sd, theta_sd)
     if ok:
         return True, (f"localised (pos sd {pos_sd:.0f} mm < {cfg.localised_pos_sd_mm:g} mm, "
                       f"theta sd {theta_sd:.2f} rad < {cfg.localised_theta_sd_rad:g} rad)")

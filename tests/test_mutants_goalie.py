@@ -13,9 +13,10 @@ import msgspec
 import pytest
 
 from behaviour import behaviour_preset, goalie_step
+from behaviour.common import View
 from behaviour.goalie import GoalieMemory
 from behaviour.striker import StrikerMemory
-from replay.core.records import GoalieDecision, HeadCommand, WalkCommand
+from replay.core.records import GoalieDecision, HeadCommand, TeamBall, WalkCommand
 
 import goalie_kit as k
 
@@ -677,3 +678,32 @@ def test_with_no_ball_the_why_not_line_names_the_middle_block_even_with_no_squat
     _, d = step(None, k.lost_ball(1000), cfg=cfg)
     assert d.state == "find_ball"
     assert d.why_not == "squat not taken: own ball ✗ (unseen 1000 frames)"
+
+
+# ------------------------------------------------------------------ View: what a non-finite input makes
+# Kills behaviour.common.View.__init__'s finiteness tests one operand at a time (each of the
+# pose's three numbers and the ball's six must each be checked).
+@pytest.mark.parametrize("name", ["x_mm", "y_mm", "theta_rad"])
+def test_a_non_finite_pose_number_is_no_pose(name):
+    cfg = behaviour_preset("physical")
+    good = View(k.tick(), k.ball(), _no_team(), cfg)
+    assert good.pose_ok and good.loc
+    bad_pose = msgspec.structs.replace(k.pose(), **{name: math.nan})
+    v = View(k.tick(at=bad_pose), k.ball(), _no_team(), cfg)
+    assert not v.pose_ok and not v.loc and (v.px, v.py, v.pth) == (cfg.goal_line_x_mm, 0.0, 0.0)
+    assert v.loc_why == "not localised (no pose)"
+
+
+@pytest.mark.parametrize("name", ["x_mm", "y_mm", "vx_mm_s", "vy_mm_s", "field_x_mm", "field_y_mm"])
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_non_finite_ball_number_is_no_own_ball(name, bad):
+    cfg = behaviour_preset("physical")
+    good = View(k.tick(), k.ball(800.0, 100.0, -300.0, 0.0), _no_team(), cfg)
+    assert good.own and good.seen and good.moving and good.source == "own"
+    v = View(k.tick(), msgspec.structs.replace(k.ball(800.0, 100.0, -300.0, 0.0), **{name: bad}), _no_team(), cfg)
+    assert not (v.own or v.seen or v.moving or v.stationary) and v.source is None
+    assert v.frames_unseen >= cfg.not_seen_while_frames
+
+
+def _no_team():
+    return TeamBall(frame=0, x_mm=0.0, y_mm=0.0, var_mm2=1e12, contributors=[], valid=False)
