@@ -115,9 +115,10 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
 
 @lru_cache(maxsize=64)
 def _chain(dt: float, a: float, b: float) -> np.ndarray:
-    """``_transitions``' matrix for the rates (a, b), once per (dt, a, b): a log's frame
-    intervals repeat, and building it was ~1.3 us of a ~40 us tick (docs/performance.md,
-    "Eighth pass"). Read-only, as it is shared."""
+    """``_transitions``' matrix for the rates (a, b), once per (dt, a, b): a simulated log's
+    frame intervals repeat, and building it was ~1.3 us of a ~40 us tick (docs/performance.md,
+    "Eighth pass"; a robot's jittered timestamps miss the cache, which costs only that time).
+    Read-only, as it is shared."""
     pm, ps = b / (a + b), a / (a + b)
     e = math.exp(-(a + b) * dt)
     return _ro(np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]]))
@@ -225,7 +226,7 @@ def _weigh(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> tuple[bool
     if not math.isfinite(top):
         return False, mu
     e_0, e_1 = math.exp(log_0 - top), math.exp(log_1 - top)
-    if top + math.log(e_0 + e_1) < math.log(cfg.imm_clutter_per_m2) + math.log(1e-6):      # per mm^2
+    if not top + math.log(e_0 + e_1) >= math.log(cfg.imm_clutter_per_m2) + math.log(1e-6):     # per mm^2; NaN: out
         return False, mu
     return True, (e_0 / (e_0 + e_1), e_1 / (e_0 + e_1))
 

@@ -4,6 +4,8 @@ that decodes every message (docs/performance.md, "Eighth pass")."""
 
 from __future__ import annotations
 
+import math
+
 import msgspec
 import pytest
 from mcap.reader import make_reader
@@ -11,9 +13,11 @@ from mcap.reader import make_reader
 from offnao.pipeline import open_replay
 from offnao.pipeline.config import load_config
 from replay.core import records as r
-from replay.io.reader import LogReader
+from replay.core.outputs import Outputs
+from replay.io.reader import LogMessage, LogReader
 from replay.io.writer import LogWriter
 from replay.loop.compare import check, encodes_as
+from replay.loop.replayer import Replayer
 
 from minilog import write_minilog
 
@@ -43,7 +47,8 @@ def _all(path, **kw):
 
 def test_deferred_messages_come_undecoded_and_decode_to_what_a_plain_read_gives(minilog):
     plain = _all(minilog)
-    reader = LogReader(minilog, deferred=lambda t: t.endswith("/ball") and t.startswith("/robot/"))
+    # the lean path defers (mcap's fallback decodes every message, deferred or not)
+    reader = LogReader(minilog, fast=True, deferred=lambda t: t.endswith("/ball") and t.startswith("/robot/"))
     lazy = list(reader)
     assert [(m.topic, m.log_time_ns) for m in lazy] == [(m.topic, m.log_time_ns) for m in plain]
     held = [m for m in lazy if m.topic == BALL1]
@@ -62,7 +67,7 @@ def test_a_deferred_message_that_does_not_decode_is_counted_as_a_plain_read_coun
     plain = LogReader(bad)
     msgs = list(plain)
     assert plain.stats.invalid == 1 and [m.status for m in msgs if m.topic == BALL1].count("invalid") == 1
-    lazy = LogReader(bad, deferred=lambda t: t == BALL1)
+    lazy = LogReader(bad, fast=True, deferred=lambda t: t == BALL1)
     held = [m for m in lazy if m.topic == BALL1]
     assert lazy.stats.invalid == 0                              # not yet decoded
     assert [lazy.decoded(m) is None for m in held].count(True) == 1
@@ -74,8 +79,10 @@ def test_a_replay_takes_the_recomputed_output_for_a_logged_one_with_its_bytes(mi
     results = list(open_replay(minilog, load_config(None)))
     assert results and all(res.logged_ball is res.outputs.ball for res in results)
     assert all(res.logged_team_ball is res.outputs.team_ball for res in results)
+    # a decision holds nulls (no walk, no target): decoded, and equal
     goalie = [res for res in results if res.outputs.decision is not None]
-    assert goalie and all(res.logged_decision is res.outputs.decision for res in goalie)
+    assert goalie and all(res.logged_decision == res.outputs.decision for res in goalie)
+    assert all(res.logged_decision is not res.outputs.decision for res in goalie)
     assert check(results).passed
 
 
@@ -123,3 +130,72 @@ def test_encodes_as_compares_with_the_logged_bytes():
     assert not encodes_as(msgspec.structs.replace(rec, y_mm=-0.0), msgspec.json.encode(
         msgspec.structs.replace(rec, y_mm=0.0)))                    # -0.0 and 0.0 are logged apart
     assert not encodes_as(object(), data)                            # not encodable: not equal
+
+
+@pytest.mark.parametrize("deferred", [True, False])
+def test_a_dropped_logged_output_that_does_not_decode_still_counts(minilog, tmp_path, deferred):
+    """A message older than an earlier tick is dropped (``backwards``); an undecodable logged
+    output among them is an invalid message whether it was deferred or not."""
+    src = write_minilog(tmp_path / "long.mcap", frames=400)    # more messages than the reader's reorder window
+    late = tmp_path / "late.mcap"
+    with open(src, "rb") as f, LogWriter(late) as w:
+        ball_schema = None
+        for schema, channel, msg in make_reader(f).iter_messages():
+            w.write_raw(channel.topic, schema.name, schema.data, bytes(msg.data), msg.log_time)
+            if channel.topic == BALL1:
+                ball_schema = schema
+                last = msg.log_time
+        w.write_raw(BALL1, ball_schema.name, ball_schema.data, b"[1, 2", last + 10 ** 9)   # a time group of its own ...
+        w.write_raw(BALL1, ball_schema.name, ball_schema.data, b"[1, 2", 5)                # ... and one gone back in time
+    rp = open_replay(late, load_config(None))
+    results = list(rp.run(tap=None if deferred else (lambda group: None)))
+    assert results and rp.warnings.backwards == 1
+    assert rp.warnings.read.invalid == 2
+
+
+def _message(record, topic="/robot/1/team_ball"):
+    return LogMessage(topic=topic, log_time_ns=1, record=None, status="ok", robot=1,
+                      schema_name=r.schema_name(type(record)), data=msgspec.json.encode(record))
+
+
+def _outputs(team_ball):
+    ball = r.BallEstimate(frame=1, mode="stationary", weight=0.0, x_mm=0.0, y_mm=0.0, vx_mm_s=0.0, vy_mm_s=0.0,
+                          cov=[[1.0, 0.0], [0.0, 1.0]], moving=r.ModeEstimate(x=[0.0] * 4, cov=[[0.0] * 4] * 4),
+                          stationary=r.ModeEstimate(x=[0.0, 0.0], cov=[[0.0] * 2] * 2), seen=False,
+                          frames_since_seen=1, field_x_mm=0.0, field_y_mm=0.0)
+    pkt = r.TeamPacket(sender=1, ball_x_mm=0.0, ball_y_mm=0.0, ball_var_mm2=1.0, sent_ns=1)
+    return Outputs(ball=ball, team_ball=team_ball, packet=pkt)
+
+
+def test_a_recomputed_nan_is_not_taken_for_the_logged_null(minilog):
+    """ours with a NaN encodes as null, like the logged message: that message is still decoded
+    (and, a null in a number field, invalid), not found equal."""
+    reader = LogReader(minilog, fast=True, deferred=lambda t: True)
+    list(reader)                                   # the plans: which decoder each topic has
+    nan_ball = r.TeamBall(frame=1, x_mm=math.nan, y_mm=0.0, var_mm2=1.0, contributors=[1], valid=True)
+    msg = _message(nan_ball)
+    assert encodes_as(nan_ball, msg.data)          # the bytes alone cannot tell them apart
+    assert Replayer._logged(msg, "logged_team_ball", _outputs(nan_ball), reader) is None
+    assert reader.stats.invalid == 1 and reader.stats.null_numbers == 1
+    good = r.TeamBall(frame=1, x_mm=2.0, y_mm=0.0, var_mm2=1.0, contributors=[1], valid=True)
+    out = _outputs(good)
+    assert Replayer._logged(_message(good), "logged_team_ball", out, reader) is out.team_ball
+
+
+def test_an_output_of_another_type_is_not_taken_for_the_logged_one(minilog):
+    class LookAlike(r.Record, frozen=True):        # a step's own struct with the same fields
+        frame: int
+        x_mm: float
+        y_mm: float
+        var_mm2: float
+        contributors: list[int]
+        valid: bool = True
+
+    reader = LogReader(minilog, fast=True, deferred=lambda t: True)
+    list(reader)
+    good = r.TeamBall(frame=1, x_mm=2.0, y_mm=0.0, var_mm2=1.0, contributors=[1], valid=True)
+    fake = LookAlike(frame=1, x_mm=2.0, y_mm=0.0, var_mm2=1.0, contributors=[1])
+    msg = _message(good)
+    assert encodes_as(fake, msg.data)
+    got = Replayer._logged(msg, "logged_team_ball", _outputs(fake), reader)
+    assert got == good and type(got) is r.TeamBall

@@ -199,3 +199,15 @@ def test_an_improbable_wide_model_cannot_catch_a_false_positive():
     assert fits[imm.MOVING][0] <= IMM.gate_chi2                      # inside the moving model's chi-square gate
     assert imm._weigh(fits, (1.0, 0.0), IMM)[0]                         # the moving model alone would take it
     assert not imm._weigh(fits, (0.0, 1.0), IMM)[0]
+
+
+def test_a_mode_probability_that_is_nan_puts_a_detection_outside_the_gate():
+    """The gate takes a detection only when the ball's density is known to exceed the false
+    positives': a NaN (a hand-made state, a broken checkpoint) is not such evidence, and mu
+    is left as it was rather than made NaN."""
+    fits = [(1.0, -10.0), (1.0, -12.0)]
+    inside, mu = imm._weigh(fits, (0.5, math.nan), IMM)
+    assert not inside and mu[0] == 0.5 and math.isnan(mu[1])
+    inside, mu = imm._weigh(fits, (0.5, 0.5), IMM)
+    assert inside and mu[0] > 0.5 and math.isclose(mu[0] + mu[1], 1.0)
+    assert imm._weigh([(1.0, math.nan), (1.0, -12.0)], (0.5, 0.5), IMM)[0] is False

@@ -231,7 +231,11 @@ class LogReader:
     messages; later stragglers are yielded anyway and counted in ``stats.non_monotonic``.
     ``fast``: the lean message path (module docstring); None takes ``$OFFNAO_FAST_READ``
     (on unless "0"). Both paths yield the same messages and statistics; ``chunks`` counts
-    how the lean one took each chunk.
+    how the lean one took each chunk. ``deferred``: a predicate on topic names whose
+    messages the lean path hands over undecoded (``record`` None, ``data`` their bytes;
+    mcap's path decodes them as any other); ``decoded`` decodes one, and counts a failure
+    then, so the statistics are complete once every deferred message has been decoded or
+    matched (``replay.loop.replayer.Replayer._logged``).
     """
 
     def __init__(self, path: PathLike, *, topics: Optional[Iterable[str]] = None,

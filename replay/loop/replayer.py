@@ -34,6 +34,7 @@ TEAM_MODES = ("logged", "recomputed")
 TRUTH_MODES = ("all", "own")
 _OUT_FIELDS = {"ball": "logged_ball", "team_ball": "logged_team_ball", "behaviour": "logged_decision"}
 _OUR_FIELDS = {logged: ours for _, ours, logged in OUTPUT_PAIRS}    # logged_ball -> ball, ...
+_TYPES = {_OUT_FIELDS[suffix]: tp.ROBOT_TOPICS[suffix] for suffix in _OUT_FIELDS}   # logged_ball -> BallEstimate
 # what the replayer does with a topic's messages (Replayer._route)
 _SKIP, _INPUT, _VISION, _OUTPUT = "skip", "input", "vision", "output"
 
@@ -126,6 +127,9 @@ class Replayer:
                 t = group[0].log_time_ns
                 if t < last_time:
                     self.warnings.backwards += len(group)
+                    for m in group:          # dropped, but a logged output that does not decode still counts
+                        if m.record is None and m.status == "ok":
+                            reader.decoded(m)
                     group = []
                     continue
                 if tap is not None:
@@ -213,13 +217,18 @@ class Replayer:
     @staticmethod
     def _logged(msg: LogMessage, name: str, out: Optional[Outputs], reader: LogReader) -> Optional[Any]:
         """A logged output's record. One the reader handed over undecoded (``deferred``) is
-        the recomputed output itself when its bytes are that output's encoding (so ``check``
-        finds it equal without a walk); otherwise it is decoded now, and one that fails
-        counts in the read statistics and is not there, as if it had failed while read."""
+        the recomputed output itself when its bytes are that output's encoding, hold no null
+        and the output is of the topic's type (so ``check`` finds it equal without a walk);
+        otherwise it is decoded now, and one that fails counts in the read statistics and is
+        not there, as if it had failed while read (counted later than a read failure would
+        have been: its example may be listed after those of messages read after it)."""
         if msg.record is not None:
             return msg.record
         ours = getattr(out, _OUR_FIELDS[name]) if out is not None else None
-        if ours is not None and encodes_as(ours, msg.data):
+        # bytes holding a null are decoded: a NaN of ours encodes as null too, and the log's
+        # null in a number field is an invalid message, not an equal one
+        if (ours is not None and b"null" not in msg.data and type(ours) is _TYPES[name]
+                and encodes_as(ours, msg.data)):
             return ours
         return reader.decoded(msg)
 
