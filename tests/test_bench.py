@@ -84,3 +84,31 @@ def test_a_repeated_log_holds_every_message_times_over_later_each_time(tmp_path)
     assert p.returncode == 0, p.stderr
     one = subprocess.run([OFFNAO, "replay", str(src), "--json"], capture_output=True, text=True, timeout=300)
     assert json.loads(p.stdout)["summary"]["ticks"] == 3 * json.loads(one.stdout)["summary"]["ticks"]
+
+
+def test_the_filterpy_baseline_is_the_median_of_alternating_passes_after_a_warm_up(monkeypatch):
+    """``speedup_vs_filterpy``: an untimed pass of ours first (the first replay in a process
+    imports and loads what the filterpy pass would find loaded), then ours and filterpy's
+    in turn, median over median. The passes' durations are scripted on a fake clock."""
+    import types
+
+    import offnao.pipeline
+    from offnao.bench import filterpy_pipeline, suite
+
+    clock = [0.0]
+    durations = iter([100.0, 1.0, 4.0, 2.0, 5.0, 9.0, 30.0])      # warm-up, then ours / theirs in turn
+    seen = []
+
+    def fake_replay(path, cfg):
+        seen.append(filterpy_pipeline.imm.predict is filterpy_pipeline.numpy_imm_predict)
+        clock[0] += next(durations)
+        return iter(range(100))
+
+    monkeypatch.setattr(offnao.pipeline, "open_replay", fake_replay)
+    monkeypatch.setattr(suite, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
+    out, notes = {}, {}
+    suite._in_process_figures(types.SimpleNamespace(match2="m2.mcap"), out, notes, rounds=3)
+    assert seen == [False, False, True, False, True, False, True]   # which pipeline each pass ran
+    assert out["pipeline_ticks_per_s"] == 50.0 and out["filterpy_pipeline_ticks_per_s"] == 20.0
+    assert out["speedup_vs_filterpy"] == 2.5
+    assert "3 alternating passes" in notes["speedup_vs_filterpy"]

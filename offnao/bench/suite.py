@@ -84,31 +84,44 @@ def _replay_figures(c, out: dict, notes: dict) -> None:
     notes["jobs2_speedup_match10"] = "as jobs2_speedup, on match10 (5 robots, 10 minutes: start-up weighs less)"
 
 
-def _in_process_figures(c, out: dict, notes: dict) -> None:
+def _in_process_figures(c, out: dict, notes: dict, rounds: int = 3) -> None:
+    """Our pipeline and the filterpy one over match2 in this process: one untimed pass first
+    (the first replay in a process imports the ball model and loads the compiled kernels,
+    which the filterpy pass after it would not pay), then ``rounds`` alternating timed
+    passes of each, and the median of each side (the VM's speed drifts within a minute)."""
     from offnao.bench.filterpy_pipeline import filterpy_missing, with_filterpy_ukf
     from offnao.pipeline import open_replay
     from offnao.pipeline.config import load_config
 
     cfg = load_config(None)
-    t0 = time.perf_counter()
-    n = sum(1 for _ in open_replay(c.match2, cfg))
-    ours = n / (time.perf_counter() - t0)
-    out["pipeline_ticks_per_s"] = round(ours, 1)
+
+    def rate() -> float:
+        t0 = time.perf_counter()
+        n = sum(1 for _ in open_replay(c.match2, cfg))
+        return n / (time.perf_counter() - t0)
+
+    rate()
     why = filterpy_missing()
+    f = cfg.filters
+    ours, theirs = [], []
+    for _ in range(rounds):
+        ours.append(rate())
+        if not why:
+            with with_filterpy_ukf(f.ukf_alpha, f.ukf_beta, f.ukf_kappa):
+                theirs.append(rate())
+    out["pipeline_ticks_per_s"] = round(statistics.median(ours), 1)
     if why:
         out["filterpy_pipeline_ticks_per_s"] = out["speedup_vs_filterpy"] = None
         notes["speedup_vs_filterpy"] = why
     else:
-        f = cfg.filters
-        with with_filterpy_ukf(f.ukf_alpha, f.ukf_beta, f.ukf_kappa):
-            t0 = time.perf_counter()
-            m = sum(1 for _ in open_replay(c.match2, cfg))
-            theirs = m / (time.perf_counter() - t0)
-        out["filterpy_pipeline_ticks_per_s"] = round(theirs, 1)
-        out["speedup_vs_filterpy"] = round(ours / theirs, 2)
+        out["filterpy_pipeline_ticks_per_s"] = round(statistics.median(theirs), 1)
+        out["speedup_vs_filterpy"] = round(statistics.median(ours) / statistics.median(theirs), 2)
+    notes["pipeline_ticks_per_s"] = (f"in one process, the replayer over match2 with the default pipeline: the "
+                                     f"median of {rounds} passes after an untimed one")
     notes["speedup_vs_filterpy"] = notes.get("speedup_vs_filterpy", (
-        "in one process, the replayer over match2 with the default pipeline, and again with every UKF "
-        "time update served by filterpy's UnscentedKalmanFilter (offnao/bench/filterpy_pipeline.py)"))
+        f"in one process, the replayer over match2 with the default pipeline, and with every UKF "
+        f"time update served by filterpy's UnscentedKalmanFilter (offnao/bench/filterpy_pipeline.py): "
+        f"{rounds} alternating passes of each after an untimed one of ours, median over median"))
 
 
 def _render_figures(c, out: dict, notes: dict, tmp: Path) -> None:
@@ -174,7 +187,7 @@ def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict
         # at the fork, so it is measured before this process holds any replay results
         for what, fn in (("memory", lambda: _memory_figures(c, out, notes)),
                          ("replay", lambda: _replay_figures(c, out, notes)),
-                         ("filterpy baseline", lambda: _in_process_figures(c, out, notes)),
+                         ("filterpy baseline", lambda: _in_process_figures(c, out, notes, 1 if quick else 3)),
                          ("rendering", lambda: _render_figures(c, out, notes, Path(d)))):
             say(what)
             fn()
