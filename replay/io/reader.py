@@ -154,24 +154,33 @@ class _Bounded:
     mcap reads ``length`` bytes as a record says; a corrupt length (up to 2**64) would
     otherwise allocate that much (MemoryError) or overflow. A short read then ends the
     stream as a truncation would, and the caller tells the two apart.
+
+    The position is kept here: a buffered file's ``tell`` is a system call (lseek), and mcap
+    and the lean walk ask for it at every record (~25,000 times in a 2-minute match, ~3 us
+    per tick; docs/performance.md, "Eighth pass"). Every read and seek goes through this
+    object, so the count stays exact.
     """
 
     def __init__(self, f: IO[bytes]) -> None:
         self._f = f
         self.size = os.fstat(f.fileno()).st_size
+        self._pos = f.tell()
 
     def fileno(self) -> int:
         return self._f.fileno()
 
     def tell(self) -> int:
-        return self._f.tell()
+        return self._pos
 
     def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
-        return self._f.seek(offset, whence)
+        self._pos = self._f.seek(offset, whence)
+        return self._pos
 
     def read(self, n: int = -1) -> bytes:
-        left = max(0, self.size - self._f.tell())
-        return self._f.read(left if n is None or n < 0 or n > left else n)
+        left = max(0, self.size - self._pos)
+        data = self._f.read(left if n is None or n < 0 or n > left else n)
+        self._pos += len(data)
+        return data
 
 
 _SUMMARIES: dict[tuple, Summary] = {}   # this process's parsed summaries, by file identity (_Summaries)
