@@ -89,8 +89,9 @@ def same_encoding(logged: Any, ours: Any) -> bool:
 
 def encodes_as(ours: Any, data: bytes) -> bool:
     """Whether a recomputed record would be logged as exactly ``data``, a logged message's
-    bytes: then that message, decoded, equals ``ours`` field by field (the replayer takes
-    ``ours`` for it and does not decode it; docs/performance.md, "Eighth pass")."""
+    bytes. With finite numbers that message, decoded, equals ``ours`` field by field, and the
+    replayer takes ``ours`` for it (``Replayer._logged``, which decodes bytes holding a null:
+    a NaN encodes as null too; docs/performance.md, "Eighth pass")."""
     try:
         return _ENCODE(ours) == data
     except (TypeError, ValueError, OverflowError):

@@ -107,9 +107,9 @@ class Replayer:
         if start is None and record_checkpoints:  # a fresh full run: its checkpoints replace any
             self.checkpoints = []
             self.warnings = ReplayWarnings()
-        # the reader drops what no stepped robot needs, unless a tap sees every message
-        # and hands over the logged outputs undecoded: most equal the recomputed ones byte for
-        # byte, and need no decoding (``_logged``)
+        # the reader drops what no stepped robot needs and hands over the logged outputs
+        # undecoded (most equal the recomputed ones byte for byte: ``_logged``), unless a tap
+        # sees every message
         reader = LogReader(self.path, start_ns=cp.time_ns + 1 if start else None,
                            select=self._reads if tap is None and not self._steps_all() else None,
                            deferred=self._is_output if tap is None else None)
