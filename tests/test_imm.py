@@ -211,3 +211,27 @@ def test_a_mode_probability_that_is_nan_puts_a_detection_outside_the_gate():
     inside, mu = imm._weigh(fits, (0.5, 0.5), IMM)
     assert inside and mu[0] > 0.5 and math.isclose(mu[0] + mu[1], 1.0)
     assert imm._weigh([(1.0, math.nan), (1.0, -12.0)], (0.5, 0.5), IMM)[0] is False
+
+
+def test_the_gate_takes_a_detection_within_either_model_and_at_its_edge():
+    """``_weigh``'s chi-square part: a detection within ``gate_chi2`` of *either* model passes
+    it (the moving model alone after a kick, the stationary alone for a still ball), and one
+    exactly at ``gate_chi2`` is within it."""
+    g, ll = IMM.gate_chi2, -10.0
+    assert imm._weigh([(1.0, ll), (g * 50.0, ll)], (0.5, 0.5), IMM)[0]
+    assert imm._weigh([(g * 50.0, ll), (1.0, ll)], (0.5, 0.5), IMM)[0]
+    assert imm._weigh([(g, ll), (g * 50.0, ll)], (0.5, 0.5), IMM)[0]
+    assert imm._weigh([(g * 50.0, ll), (g, ll)], (0.5, 0.5), IMM)[0]
+    assert not imm._weigh([(g * 1.0001, ll), (g * 50.0, ll)], (0.5, 0.5), IMM)[0]
+
+
+def test_the_clutter_test_weighs_the_mixture_density_and_keeps_its_edge():
+    """The ball's log-density is log(sum_j mu_j N_j): with two equal models at mu (0.5, 0.5)
+    that is log N + log(0.5 + 0.5) = log N; a log-density exactly at the false positives' is
+    inside."""
+    thr = math.log(IMM.imm_clutter_per_m2) + math.log(1e-6)
+    # two equal models: log(0.5) + ll each, summed: ll. Just above and just below the line
+    assert imm._weigh([(1.0, thr + 0.01), (1.0, thr + 0.01)], (0.5, 0.5), IMM)[0]
+    assert not imm._weigh([(1.0, thr - 0.01), (1.0, thr - 0.01)], (0.5, 0.5), IMM)[0]
+    # at the line exactly: the stationary model has no weight, so the density is the moving one's
+    assert imm._weigh([(1.0, thr), (1.0, thr)], (1.0, 0.0), IMM)[0]

@@ -707,3 +707,23 @@ def test_a_non_finite_ball_number_is_no_own_ball(name, bad):
 
 def _no_team():
     return TeamBall(frame=0, x_mm=0.0, y_mm=0.0, var_mm2=1e12, contributors=[], valid=False)
+
+
+def test_no_ball_in_view_is_all_zeros():
+    """Neither an own ball nor a team ball: the view's ball is at the origin, still, with no
+    bearing (what the rules read when the source is None)."""
+    cfg = behaviour_preset("physical")
+    v = View(k.tick(), k.lost_ball(), _no_team(), cfg)
+    assert v.source is None
+    assert (v.rx, v.ry, v.fx, v.fy, v.vx, v.vy, v.dist, v.bearing) == (0.0,) * 8
+    team = TeamBall(frame=0, x_mm=-1500.0, y_mm=300.0, var_mm2=100.0, contributors=[2], valid=True)
+    t = View(k.tick(), k.lost_ball(), team, cfg)           # the team ball: a position, no velocity
+    assert t.source == "team" and (t.vx, t.vy) == (0.0, 0.0) and (t.fx, t.fy) == (-1500.0, 300.0)
+
+
+def test_localised_is_strictly_below_both_limits():
+    from behaviour.localise import is_localised
+    cfg = behaviour_preset("physical")
+    p, th = cfg.localised_pos_sd_mm, cfg.localised_theta_sd_rad
+    assert is_localised(cfg, p * 0.99, th * 0.99)
+    assert not is_localised(cfg, p, th * 0.99) and not is_localised(cfg, p * 0.99, th)
