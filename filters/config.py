@@ -14,8 +14,9 @@ means the report gives no number and says why we chose this one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cached_property
 
 from replay.core.params import param, validate
 
@@ -157,13 +158,17 @@ class FilterConfig:
         validate(self, "filters")
 
     def stances_unstable(self) -> frozenset[str]:
-        return _stance_set(self.unstable_stances)
+        return self._stances
 
+    # derived values the filters ask for every tick (cached: the config is frozen)
+    @cached_property
+    def _stances(self) -> frozenset[str]:
+        return frozenset(s for s in self.unstable_stances.split(",") if s)
 
-@lru_cache(maxsize=16)
-def _stance_set(stances: str) -> frozenset[str]:
-    """The comma-separated stances as a set, once per string: it is asked every tick."""
-    return frozenset(s for s in stances.split(",") if s)
+    @cached_property
+    def imm_clutter_log_per_mm2(self) -> float:
+        """log of ``imm_clutter_per_m2`` per mm^2: the IMM gate's false-positive density."""
+        return math.log(self.imm_clutter_per_m2) + math.log(1e-6)
 
 
 def filter_preset(name: str = "physical") -> FilterConfig:

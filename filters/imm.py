@@ -226,7 +226,7 @@ def _weigh(fits: list[tuple[float, float]], mu, cfg: FilterConfig) -> tuple[bool
     if not math.isfinite(top):
         return False, mu
     e_0, e_1 = math.exp(log_0 - top), math.exp(log_1 - top)
-    if not top + math.log(e_0 + e_1) >= math.log(cfg.imm_clutter_per_m2) + math.log(1e-6):     # per mm^2; NaN: out
+    if not top + math.log(e_0 + e_1) >= cfg.imm_clutter_log_per_mm2:         # NaN: out
         return False, mu
     return True, (e_0 / (e_0 + e_1), e_1 / (e_0 + e_1))
 

@@ -253,8 +253,6 @@ class LogReader:
                  fast: Optional[bool] = None, select: Optional[Callable[[str], bool]] = None,
                  deferred: Optional[Callable[[str], bool]] = None) -> None:
         self.path = str(path)
-        # topics whose messages the lean path hands over undecoded (``record`` None, ``data``
-        # the message's bytes, status "ok"); ``decoded`` decodes one later, counted as if read
         self.deferred = deferred
         self._late: dict[str, Callable[[bytes], r.Record]] = {}
         self.topics = set(topics) if topics is not None else None

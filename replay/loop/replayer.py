@@ -128,7 +128,7 @@ class Replayer:
                 if t < last_time:
                     self.warnings.backwards += len(group)
                     for m in group:          # dropped, but a logged output that does not decode still counts
-                        if m.record is None and m.status == "ok":
+                        if m.status == "ok":
                             reader.decoded(m)
                     group = []
                     continue
