@@ -59,7 +59,7 @@ MOVING, STATIONARY = 0, 1
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
+    a.setflags(write=False)        # ~0.2 us less than through a.flags, twice a tick (Ninth pass)
     return a
 
 
@@ -265,7 +265,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick), inp, cfg)
             repairs += rep
             if finite:
-                x, P, mu = xp, Pp, (float(c[0]), float(c[1]))
+                x, P, mu = xp, Pp, tuple(c.tolist())
             else:
                 repairs += 1                              # keep the last sound state
             if cand is not None:

@@ -115,28 +115,38 @@ def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
             if old is None or sent >= old.sent_ns:
                 latest[p.sender] = Held(p, sent)
         held = tuple(latest[s] for s in sorted(latest))
-    kept = tuple(h for h in held if (now - h.sent_ns) * 1e-9 <= cfg.team_max_age_s)     # held is by sender
+    max_age = cfg.team_max_age_s
+    kept = held                                 # held is by sender; a new tuple only when one expires
+    for h in held:
+        if not (now - h.sent_ns) * 1e-9 <= max_age:
+            kept = tuple(h for h in held if (now - h.sent_ns) * 1e-9 <= max_age)
+            break
     seen_ns = _own_seen_ns(state, tick, own)
 
-    terms: list[tuple[int, float, float, float]] = []
-    if own.valid:
-        terms.append((tick.robot, float(own.field_x_mm), float(own.field_y_mm),
-                      own_term(tick, own, seen_ns, cfg)))
-    for h in kept:
-        p, age = h.packet, (now - h.sent_ns) * 1e-9
-        terms.append((p.sender, float(p.ball_x_mm), float(p.ball_y_mm),
-                      float(p.ball_var_mm2) + cfg.team_age_var_mm2_s * age))
-
+    # inverse-variance sums, the own ball first, then the packets by sender (one pass, no term
+    # list: this runs every tick, docs/performance.md "Ninth pass")
     sw = swx = swy = 0.0
     contributors: list[int] = []
-    for who, x, y, var in terms:
+    floor = cfg.team_min_var_mm2
+    if own.valid:
+        x, y, var = float(own.field_x_mm), float(own.field_y_mm), own_term(tick, own, seen_ns, cfg)
+        if _usable(x, y, var, cfg):
+            inv = 1.0 / max(var, floor)
+            sw += inv                           # from 0.0, as below: a -0.0 term sums to 0.0
+            swx += inv * x
+            swy += inv * y
+            contributors.append(tick.robot)
+    age_var = cfg.team_age_var_mm2_s
+    for h in kept:
+        p = h.packet
+        x, y, var = float(p.ball_x_mm), float(p.ball_y_mm), float(p.ball_var_mm2) + age_var * ((now - h.sent_ns) * 1e-9)
         if not _usable(x, y, var, cfg):
             continue
-        inv = 1.0 / max(var, cfg.team_min_var_mm2)
+        inv = 1.0 / max(var, floor)
         sw += inv
         swx += inv * x
         swy += inv * y
-        contributors.append(who)
+        contributors.append(p.sender)
     new_state = TeamState(kept, seen_ns)
     if not contributors:
         return new_state, r.TeamBall(frame=tick.frame, x_mm=0.0, y_mm=0.0,
