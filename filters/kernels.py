@@ -270,20 +270,25 @@ def ukf_predict(x, P, Q, dt, prm):
     return m, Pn, repairs
 
 
-def imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c):
-    """One IMM time update: mixing by the chain Pi, then each model through odometry ``odo``
-    (forward, left, turn; all 0: none) and head motion ``dhead`` (yaw, pitch; all 0: none),
-    plus ``extra`` mm^2 of position noise (an unstable stance). Writes the predicted X, P and
-    the predicted mode probabilities into Xn (2, 4), Pn (2, 4, 4), c (2,); returns the number
-    of repairs r, or -1 - r when the prediction is not finite (NaN or infinite).
+def imm_predict(X, P, mu_moving, mu_stationary, Pi, dt, extra, fwd, left, turn, dyaw, dpitch, prm, Xn, Pn, c):
+    """One IMM time update: mixing by the chain Pi of the mode probabilities (mu_moving,
+    mu_stationary), then each model through odometry (fwd, left, turn; all 0: none) and head
+    motion (dyaw, dpitch; both 0: none), plus ``extra`` mm^2 of position noise (an unstable
+    stance). Writes the predicted X, P and the predicted mode probabilities into Xn (2, 4),
+    Pn (2, 4, 4), c (2,); returns the number of repairs r, or -1 - r when the prediction is
+    not finite (NaN or infinite).
 
     (Outputs are written, not returned: a compiled function that returns arrays runs Python
     code to box each one, about 1 us, and a signal arriving there surfaces as a SystemError
-    instead of KeyboardInterrupt.)"""
+    instead of KeyboardInterrupt. The probabilities and motions are numbers, not arrays: the
+    caller built three small arrays a tick for them, ~1.5 us; docs/performance.md, "Ninth
+    pass".)"""
+    mu = np.empty(2)
+    mu[0], mu[1] = mu_moving, mu_stationary
     X0, P0, c0 = mix(X, P, mu, Pi)
     c[0], c[1] = c0[0], c0[1]
-    has_odo = odo[0] != 0.0 or odo[1] != 0.0 or odo[2] != 0.0
-    has_head = dhead[0] != 0.0 or dhead[1] != 0.0
+    has_odo = fwd != 0.0 or left != 0.0 or turn != 0.0
+    has_head = dyaw != 0.0 or dpitch != 0.0
     Xn[:, :] = 0.0
     Pn[:, :, :] = 0.0
     repairs = 0
@@ -301,9 +306,9 @@ def imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c):
         else:                                 # a position random walk
             Q[0, 0] = Q[1, 1] = prm[Q_STAT] * dt + extra
         if has_odo:
-            _odometry(x, Pj, Q, odo[0], odo[1], odo[2], prm)
+            _odometry(x, Pj, Q, fwd, left, turn, prm)
         if has_head:
-            _head(Q, x[0], x[1], dhead[0], dhead[1], prm)
+            _head(Q, x[0], x[1], dyaw, dpitch, prm)
         if j == 0:
             xm, Pm, rep = ukf_predict(x, Pj, Q, dt, prm)
             Xn[0, :] = xm
@@ -369,7 +374,7 @@ def imm_update(X, P, z, R, Xn, Pn, fit):
 KERNELS = ["cholesky", "sym_eig", "repair_psd", "_symmetrise", "mix", "_odometry", "_head", "_roll", "ukf_predict",
            "imm_predict", "imm_update"]
 SIGNATURES = {
-    "imm_predict": ("ro2", "ro3", "ro1", "ro2", "f8", "f8", "ro1", "ro1", "ro1", "rw2", "rw3", "rw1"),
+    "imm_predict": ("ro2", "ro3", "f8", "f8", "ro2", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "ro1", "rw2", "rw3", "rw1"),
     "imm_update": ("ro2", "ro3", "ro1", "ro2", "rw2", "rw3", "rw1"),
     "mix": ("ro2", "ro3", "ro1", "ro2"),          # the filterpy baseline's mixing (offnao/bench)
 }

@@ -30,9 +30,10 @@ def spd(rng, n, scale=100.0):
 
 
 def predict_k(X, P, mu, Pi, dt, extra, odo, dhead, prm):
-    """kernels.imm_predict, its outputs returned: (X, P, c, repairs)."""
+    """kernels.imm_predict, mu (2,), odo (3,) and dhead (2,) passed as its numbers, its outputs
+    returned: (X, P, c, repairs)."""
     Xn, Pn, c = np.full((2, 4), np.nan), np.full((2, 4, 4), np.nan), np.full(2, np.nan)
-    r = kernels.imm_predict(X, P, mu, Pi, dt, extra, odo, dhead, prm, Xn, Pn, c)
+    r = kernels.imm_predict(X, P, *map(float, mu), Pi, dt, extra, *map(float, odo), *map(float, dhead), prm, Xn, Pn, c)
     assert (r >= 0) == (np.isfinite(Xn).all() and np.isfinite(Pn).all())
     return Xn, Pn, c, r
 
@@ -280,7 +281,8 @@ for cfg in (filter_preset("imm"), filter_preset("seed")):
         odo = rng.normal(size=3) * (k % 2)
         dh = rng.normal(size=2) * 0.1 * (k % 3 == 0)
         Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
-        rep = kernels.imm_predict(X, P, mu, Pi, 0.02 + 0.001 * k, 10.0 * (k % 4), odo, dh, prm, Xn, Pn, c)
+        rep = kernels.imm_predict(X, P, *mu.tolist(), Pi, 0.02 + 0.001 * k, 10.0 * (k % 4), *odo.tolist(), *dh.tolist(),
+                                  prm, Xn, Pn, c)
         Xu, Pu, fit = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(4)
         rep2 = kernels.imm_update(Xn, Pn, rng.normal(size=2) * 1000, np.eye(2) * 80.0, Xu, Pu, fit)
         res = (Xn, Pn, c, rep, Xu, Pu, fit, rep2)
