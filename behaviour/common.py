@@ -158,7 +158,8 @@ def decision(tick: Tick, state: str, action: str, reason: str, head: HeadCommand
              kick: Optional[str] = None, why_not: str = "") -> GoalieDecision:
     tx = ty = tt = None
     if target is not None:
-        tx, ty, tt = (float(t) for t in target)
+        tx, ty, tt = target
+        tx, ty, tt = float(tx), float(ty), float(tt)
     return GoalieDecision(frame=tick.frame, state=state, action=action, reason=reason, head=head,
                           walk=walk, target_x_mm=tx, target_y_mm=ty, target_theta_rad=tt,
                           region=region, **_intercept_fields(intercept),

@@ -59,8 +59,15 @@ class HeldWorld(msgspec.Struct, frozen=True):
         game, truth_ball = self.game, self.truth_ball
         truth_robots = None
         changed: dict[int, dict] = {}
+        held_fields = _HELD
         for suffix, robot, record in items:
-            if isinstance(record, r.GameState):
+            name = held_fields.get(suffix)
+            if name is not None and robot is not None:      # most messages: a sampled-and-held input
+                fields = changed.get(robot)
+                if fields is None:
+                    fields = changed[robot] = {}
+                fields[name] = record
+            elif isinstance(record, r.GameState):
                 game = record
             elif isinstance(record, r.TruthBall):
                 truth_ball = record
@@ -79,8 +86,6 @@ class HeldWorld(msgspec.Struct, frozen=True):
                 elif isinstance(record, r.CameraImage):
                     held_im = fields.get("images", self.robots.get(robot, Held()).images)
                     fields["images"] = (held_im + (record,))[-MAX_HELD_IMAGES:]
-                elif suffix in _HELD:
-                    fields[_HELD[suffix]] = record
         robots = self.robots
         if changed:
             robots = dict(self.robots)
