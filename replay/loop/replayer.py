@@ -119,48 +119,46 @@ class Replayer:
         ticks = cp.ticks
         last_time = cp.time_ns
         since_cp = 0
-        group: list[LogMessage] = []
-        for msg in self._grouped(reader):
-            if msg is None:  # end of a time group
-                if not group:
-                    continue
-                t = group[0].log_time_ns
-                if t < last_time:
-                    self.warnings.backwards += len(group)
-                    for m in group:          # dropped, but a logged output that does not decode still counts
-                        if m.status == "ok":
-                            reader.decoded(m)
-                    group = []
-                    continue
-                if tap is not None:
-                    tap(group)
-                world, results = self._process(group, world, states, history, reader)
-                group = []
-                last_time = t
-                for res in results:
-                    ticks += 1
-                    since_cp += 1
-                    yield res
-                if record_checkpoints and since_cp >= self.checkpoint_every and start is None:
-                    since_cp = 0
-                    self.checkpoints.append(Checkpoint(
-                        t, world, dict(states), {k: tuple(v) for k, v in history.items()}, ticks))
+        for group in self._grouped(reader):
+            t = group[0].log_time_ns
+            if t < last_time:
+                self.warnings.backwards += len(group)
+                for m in group:          # dropped, but a logged output that does not decode still counts
+                    if m.status == "ok":
+                        reader.decoded(m)
                 continue
-            group.append(msg)
+            if tap is not None:
+                tap(group)
+            world, results = self._process(group, world, states, history, reader)
+            last_time = t
+            for res in results:
+                ticks += 1
+                since_cp += 1
+                yield res
+            if record_checkpoints and since_cp >= self.checkpoint_every and start is None:
+                since_cp = 0
+                self.checkpoints.append(Checkpoint(
+                    t, world, dict(states), {k: tuple(v) for k, v in history.items()}, ticks))
         # robots whose messages the reader dropped still count as in the log
         self.seen_robots.update(info.robot for info in map(self._info, reader.topics_seen)
                                 if info is not None and info.suffix == "vision/ball" and info.kind == "input")
 
     @staticmethod
-    def _grouped(reader: LogReader) -> Iterator[Optional[LogMessage]]:
-        """Messages, with None after each run of equal log times."""
+    def _grouped(reader: LogReader) -> Iterator[list[LogMessage]]:
+        """The messages in runs of equal log times, one list per run (one generator step per
+        run, not per message: docs/performance.md, "Ninth pass")."""
+        group: list[LogMessage] = []
         current = None
         for msg in reader:
-            if current is not None and msg.log_time_ns != current:
-                yield None
-            current = msg.log_time_ns
-            yield msg
-        yield None
+            t = msg.log_time_ns
+            if t == current:
+                group.append(msg)
+                continue
+            if group:
+                yield group
+            group, current = [msg], t
+        if group:
+            yield group
 
     def _process(self, group: list[LogMessage], world: HeldWorld, states: dict[int, Any],
                  history: dict[int, deque], reader: LogReader) -> tuple[HeldWorld, list[TickResult]]:
@@ -194,8 +192,14 @@ class Replayer:
                 tick = msgspec.structs.replace(tick, team_rx=tuple(self._recomputed(p, history) for p in tick.team_rx))
             state, out = self.step(states.get(robot), tick, self.config)
             states[robot] = state
-            history.setdefault(robot, deque(maxlen=64)).append((tick.time_ns, out.packet))
-            by_robot.setdefault(robot, []).append(len(stepped))
+            sent = history.get(robot)
+            if sent is None:                            # (setdefault would build a deque every tick)
+                sent = history[robot] = deque(maxlen=64)
+            sent.append((tick.time_ns, out.packet))
+            slots = by_robot.get(robot)
+            if slots is None:
+                slots = by_robot[robot] = []
+            slots.append(len(stepped))
             stepped.append((tick, out, held))
         # the k-th logged output of a kind for a robot belongs to that robot's k-th tick here
         logged: dict[int, dict[str, Any]] = {}
