@@ -181,16 +181,15 @@ def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, c
     if not (_fits(X, (2, 4)) and _fits(P, (2, 4, 4)) and _fits(Pi, (2, 2))):
         _refuse("predict", X=X, P=P, Pi=Pi)
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
-    try:                                    # numbers to the kernel, as many as it takes
+    try:                                    # the kernel takes these as numbers: no arrays to build
         m0, m1 = mu
         fwd, left, turn = (0.0, 0.0, 0.0) if inp.dodo is None else inp.dodo
         dyaw, dpitch = (0.0, 0.0) if inp.dhead is None else inp.dhead
-        numbers = (float(m0), float(m1), float(inp.dt), float(extra), float(fwd), float(left), float(turn),
-                   float(dyaw), float(dpitch))
+        m0, m1, fwd, left, turn = float(m0), float(m1), float(fwd), float(left), float(turn)
+        dt, extra, dyaw, dpitch = float(inp.dt), float(extra), float(dyaw), float(dpitch)
     except (TypeError, ValueError):
         _refuse("predict", mu=np.array(mu, dtype=float), odometry=np.array(inp.dodo or (0.0,) * 3, dtype=float),
                 head=np.array(inp.dhead or (0.0,) * 2, dtype=float))
-    m0, m1, dt, extra, fwd, left, turn, dyaw, dpitch = numbers
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
     r = _PREDICT(X, P, m0, m1, Pi, dt, extra, fwd, left, turn, dyaw, dpitch, packed(cfg), Xn, Pn, c)
     return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0

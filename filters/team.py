@@ -132,7 +132,7 @@ def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
         x, y, var = float(own.field_x_mm), float(own.field_y_mm), own_term(tick, own, seen_ns, cfg)
         if _usable(x, y, var, cfg):
             inv = 1.0 / max(var, floor)
-            sw += inv                           # from 0.0, as below: a -0.0 term sums to 0.0
+            sw += inv                           # added to 0.0, not assigned: 0.0 + -0.0 is 0.0
             swx += inv * x
             swy += inv * y
             contributors.append(tick.robot)
