@@ -71,8 +71,11 @@ def test_version_and_python_dash_m():
 
 @pytest.fixture(scope="module")
 def long_log(tmp_path_factory):
+    """A log whose replay lasts well past the 1.5 s the interrupting tests wait: 8 minutes of
+    3 robots (~44,000 ticks, ~7 s at the replay speed of 2026-12-24; the 2 minutes it was
+    once replayed in under 1.5 s on a quiet machine)."""
     out = tmp_path_factory.mktemp("sig") / "long.mcap"
-    p = subprocess.run([OFFNAO, "sim", "match", "--minutes", "2", "--seed", "4", "--out", str(out)],
+    p = subprocess.run([OFFNAO, "sim", "match", "--minutes", "8", "--seed", "4", "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     return out
