@@ -16,6 +16,7 @@ hysteresis and a minimum dwell. See docs/filters.md for the models and their cal
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Optional
 
@@ -281,18 +282,18 @@ def _mode(state_mode: str, since_ns: int, now_ns: int, w: float, cfg: FilterConf
     return state_mode, since_ns
 
 
-_imm_step = None    # filters.imm.imm_step, imported at the first IMM tick (see ball_step)
+@functools.cache
+def _imm_step():
+    """filters.imm.imm_step, imported at the first IMM tick: not at the top, so the dual-mode
+    presets load no compiled kernels, and not by an import statement in ``ball_step``, which
+    was ~2.5 us of every tick (docs/performance.md, "Ninth pass")."""
+    from filters.imm import imm_step
+    return imm_step
 
 
 def ball_step(state: Optional[BallState], tick: Tick, cfg: FilterConfig) -> tuple[BallState, r.BallEstimate]:
     if cfg.model == "imm":      # the same inputs, another filter (docs/filters.md)
-        # imported once, not per tick: an import statement in the body was ~2.5 us of each tick
-        # (docs/performance.md, "Ninth pass"); not at the top, so the dual-mode presets load
-        # no compiled kernels
-        global _imm_step
-        if _imm_step is None:
-            from filters.imm import imm_step as _imm_step
-        return _imm_step(state, tick, cfg)
+        return _imm_step()(state, tick, cfg)
     now = tick.time_ns
     prev = state if state is not None else BallState(time_ns=now, mode_since_ns=now)
     inp = tick_inputs(tick, prev.time_ns, prev.odometry, prev.head, cfg)

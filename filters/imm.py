@@ -175,6 +175,17 @@ def _refuse(name: str, **arrays) -> None:
                     f"mu (2,), odometry (3,), head (2,) or z (2,) and R (2, 2): {bad}")
 
 
+def _shown(v) -> Optional[np.ndarray]:
+    """What a refusal names of a value given as numbers: its float64 array (None: none given),
+    or an object array of what is not numbers."""
+    if v is None:
+        return None
+    try:
+        return np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        return np.array(v, dtype=object)
+
+
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):
     """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
     Returns (X, P, c, repairs, finite), c the predicted mode probabilities."""
@@ -188,8 +199,7 @@ def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, c
         m0, m1, fwd, left, turn = float(m0), float(m1), float(fwd), float(left), float(turn)
         dt, extra, dyaw, dpitch = float(inp.dt), float(extra), float(dyaw), float(dpitch)
     except (TypeError, ValueError):
-        _refuse("predict", mu=np.array(mu, dtype=float), odometry=np.array(inp.dodo or (0.0,) * 3, dtype=float),
-                head=np.array(inp.dhead or (0.0,) * 2, dtype=float))
+        _refuse("predict", mu=_shown(mu), odometry=_shown(inp.dodo), head=_shown(inp.dhead))
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
     r = _PREDICT(X, P, m0, m1, Pi, dt, extra, fwd, left, turn, dyaw, dpitch, packed(cfg), Xn, Pn, c)
     return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0

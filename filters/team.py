@@ -116,10 +116,10 @@ def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,
                 latest[p.sender] = Held(p, sent)
         held = tuple(latest[s] for s in sorted(latest))
     max_age = cfg.team_max_age_s
-    kept = held                                 # held is by sender; a new tuple only when one expires
-    for h in held:
-        if not (now - h.sent_ns) * 1e-9 <= max_age:
-            kept = tuple(h for h in held if (now - h.sent_ns) * 1e-9 <= max_age)
+    kept = held                                 # held is by sender; a new tuple only when one expires:
+    for k, h in enumerate(held):                # the ones before the first expired one, then the rest
+        if not (now - h.sent_ns) * 1e-9 <= max_age:     # that are not
+            kept = held[:k] + tuple(g for g in held[k + 1:] if (now - g.sent_ns) * 1e-9 <= max_age)
             break
     seen_ns = _own_seen_ns(state, tick, own)
 

@@ -261,7 +261,9 @@ def test_imm_checks_the_arrays_it_hands_the_unchecked_kernels():
     assert imm.predict(X, P, (0.5, 0.5), Pi, tick, cfg)[4] is True
     for mu, dodo, dhead, named in ((0.5, None, None, r"mu float64 \(\)"),
                                    ((0.5, 0.5), (1.0, 2.0), None, r"odometry float64 \(2,\)"),
-                                   ((0.5, 0.5), None, ((0.1, 0.2),), r"head float64 \(1, 2\)")):
+                                   ((0.5, 0.5), None, ((0.1, 0.2),), r"head float64 \(1, 2\)"),
+                                   (("a", 0.5), None, (0.1, 0.2), r"mu object \(2,\), odometry NoneType , head float64 \(2,\)$"),
+                                   ((0.5, 0.5), (1.0, [2.0], 3.0), None, r"odometry object \(3,\), head NoneType $")):
         t = types.SimpleNamespace(dt=1 / 30, unstable=False, dodo=dodo, dhead=dhead)
         with pytest.raises(TypeError, match=r"^imm.predict takes .*" + named):
             imm.predict(X, P, mu, Pi, t, cfg)

@@ -246,6 +246,31 @@ def test_a_packet_exactly_team_max_age_old_is_kept():
     assert tb.var_mm2 == pytest.approx(50.0 + 250000.0 * 2.0)
 
 
+def test_an_expired_packet_leaves_the_others_held_the_ones_exactly_max_age_old_too():
+    """Senders 2 and 5 sent exactly team_max_age_s ago, 3 just now, 4 too long ago: only 4 goes,
+    whichever side of it the others are (the held tuple is rebuilt only when one expires)."""
+    rx = [pkt(2, 100.0, 0.0, 50.0, sent_ns=8 * S), pkt(3, 200.0, 0.0, 50.0, sent_ns=10 * S),
+          pkt(4, 300.0, 0.0, 50.0, sent_ns=8 * S - 1), pkt(5, 400.0, 0.0, 50.0, sent_ns=8 * S)]
+    st, tb = team_step(None, tk(rx=rx), est(0.0, 0.0, valid=False), CFG)
+    assert [h.packet.sender for h in st.held] == [2, 3, 5] and tb.contributors == [2, 3, 5]
+    st, tb = team_step(st, tk(t_ns=10 * S + S // 2), est(0.0, 0.0, valid=False), CFG)
+    assert [h.packet.sender for h in st.held] == [3] and tb.contributors == [3]
+
+
+def test_the_own_ball_is_weighed_at_its_field_position_in_both_axes():
+    _, tb = team_step(None, tk(rx=[pkt(2, 100.0, 300.0, 300.0)]), est(400.0, -600.0, var=100.0), CFG)
+    assert tb.contributors == [1, 2]
+    assert (tb.x_mm, tb.y_mm) == (pytest.approx(325.0), pytest.approx(-375.0))     # weights 3 : 1
+
+
+def test_an_own_ball_at_minus_zero_gives_plus_zero_as_the_sums_start_at_zero():
+    """The sums start at 0.0 and the own ball is added (0.0 + -0.0 is 0.0): the bits the team
+    ball had before it was written as one pass (docs/performance.md, "Ninth pass")."""
+    _, tb = team_step(None, tk(), est(-0.0, -0.0), CFG)
+    assert tb.contributors == [1]
+    assert math.copysign(1.0, tb.x_mm) == 1.0 and math.copysign(1.0, tb.y_mm) == 1.0
+
+
 def test_no_contributor_gives_the_invalid_ball_at_the_origin():
     st, tb = team_step(None, tk(frame=11), est(5.0, 5.0, valid=False), CFG)
     assert tb == r.TeamBall(frame=11, x_mm=0.0, y_mm=0.0, var_mm2=1e12, contributors=[], valid=False)

@@ -185,7 +185,7 @@ def _stationary_alone(odo, dhead):
                                  (0.0, 0.0, 1.0), (0.0, 0.0, 0.3)])
 def test_odometry_with_one_nonzero_component_moves_the_ball_into_the_new_frame(odo):
     """Any one of forward, left, turn is odometry: (x - fwd, y - left) rotated by -turn (kills
-    x_imm_predict__mutmut_16 to _26, the has_odo test: each misses a one-component step, some only
+    x_imm_predict__mutmut_21 to _29, the has_odo test: each misses a one-component step, some only
     a step of exactly 1)."""
     fwd, left, turn = odo
     x, _ = _stationary_alone(odo, (0.0, 0.0))
@@ -197,7 +197,7 @@ def test_odometry_with_one_nonzero_component_moves_the_ball_into_the_new_frame(o
 @pytest.mark.parametrize("dhead", [(1.0, 0.0), (0.2, 0.0), (0.0, 1.0), (0.0, -0.05)], ids=["yaw1", "yaw", "pitch1", "pitch"])
 def test_head_motion_with_one_nonzero_component_adds_its_noise(dhead):
     """Yaw alone or pitch alone is head motion: P[:2, :2] + q_stat dt I + the polar covariance at the
-    ball (kills x_imm_predict__mutmut_28 to _34, the has_head test)."""
+    ball (kills x_imm_predict__mutmut_30 to _35, the has_head test)."""
     dyaw, dpitch = dhead
     _, P = _stationary_alone((0.0, 0.0, 0.0), dhead)
     d, h = math.hypot(1000.0, 500.0), math.atan2(500.0, 1000.0)
