@@ -452,15 +452,15 @@ def test_the_environment_variable_picks_the_path(tmp_path, monkeypatch):
 
 
 def test_the_bounded_file_keeps_its_own_position_and_never_reads_past_the_end(tmp_path):
-    """``reader._Bounded`` counts the position itself (a buffered file's ``tell`` is a system
+    """``mcapfile.BoundedFile`` counts the position itself (a buffered file's ``tell`` is a system
     call): it must agree with the file's after every read and seek, from wherever it starts,
     and a read never asks for more than is left."""
-    from replay.io.reader import _Bounded
+    from replay.io.mcapfile import BoundedFile
     p = tmp_path / "f.bin"
     p.write_bytes(bytes(range(100)))
     with open(p, "rb") as raw:
         raw.seek(10)
-        f = _Bounded(raw)
+        f = BoundedFile(raw)
         assert f.tell() == 10 and f.size == 100
         assert f.read(5) == bytes(range(10, 15)) and f.tell() == raw.tell() == 15
         assert f.seek(-3, 2) == 97 and f.tell() == 97

@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import SeekingReader
 from mcap.writer import Writer
 
-from replay.io import reader as rd
+from replay.io import mcapfile as rd
 
 
 def _log(topic: str, n: int = 5) -> bytes:
@@ -38,7 +38,7 @@ def parses(monkeypatch):
         return real(self)
 
     monkeypatch.setattr(SeekingReader, "get_summary", counted)
-    monkeypatch.setattr(rd, "_SUMMARIES", {})
+    monkeypatch.setattr(rd, "SUMMARIES", {})
     return calls
 
 
@@ -68,8 +68,8 @@ def test_a_file_rewritten_in_place_with_the_same_size_and_time_is_read_afresh(tm
 
 
 def test_the_cache_keeps_a_few_files_only(tmp_path, parses):
-    for i in range(rd._SUMMARIES_KEPT + 3):
+    for i in range(rd.SUMMARIES_KEPT + 3):
         p = tmp_path / f"{i}.mcap"
         p.write_bytes(_log(f"/robot/{i % 10}/vision/ball"))
         assert rd.summary_counts(p) == {f"/robot/{i % 10}/vision/ball": 5}
-    assert len(rd._SUMMARIES) == rd._SUMMARIES_KEPT
+    assert len(rd.SUMMARIES) == rd.SUMMARIES_KEPT
