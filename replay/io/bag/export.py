@@ -46,14 +46,14 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
-from rosbags.interfaces import Nodetype
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from replay.core import records as r
 from replay.core import topics as tp
 from replay.core.errors import ConfigError, LogError
 from replay.io.bag.convert import PENALTIES, PHASES, STATES
-from replay.io.bag.profile import Profile, load_profile
+from replay.io.bag.messages import default_message, header_message, make_message, time_message
+from replay.io.bag.profile import Profile, confidence_of, load_profile, motion_commands
 from replay.io.bag.types import base_typestore
 from replay.io.formats import bag_kind
 from replay.io.reader import LogReader, read_metadata
@@ -84,77 +84,10 @@ def bag_name(player: int) -> str:
     return f"robot{player}"
 
 
-# ------------------------------------------------------------------ messages
-
-
-def _default(ts: Any, msgtype: str) -> Any:
-    """A message of ``msgtype`` with every field zero, empty or false (rosbags needs all)."""
-    return ts.types[msgtype](**{name: _zero(ts, desc) for name, desc in ts.fielddefs[msgtype][1]})
-
-
-def _zero(ts: Any, desc: tuple) -> Any:
-    kind, detail = desc
-    if kind == Nodetype.BASE:
-        typ = detail[0]
-        return "" if typ == "string" else False if typ == "bool" else 0.0 if typ.startswith("float") else 0
-    if kind == Nodetype.NAME:
-        return _default(ts, detail)
-    sub, length = detail
-    if kind == Nodetype.ARRAY:
-        if sub[0] == Nodetype.BASE and sub[1][0] != "string":
-            return np.zeros(length, dtype=_dtype(sub[1][0]))
-        return [_zero(ts, sub) for _ in range(length)]
-    if sub[0] == Nodetype.BASE and sub[1][0] != "string":   # a sequence
-        return np.zeros(0, dtype=_dtype(sub[1][0]))
-    return []
-
-
-def _dtype(typ: str) -> Any:
-    return {"bool": np.bool_, "char": np.uint8, "byte": np.uint8, "octet": np.uint8}.get(typ, getattr(np, typ, None))
-
-
-def _make(ts: Any, msgtype: str, **values: Any) -> Any:
-    """A message of ``msgtype``: the fields given, every other one zero."""
-    fields = {name: values.pop(name) if name in values else _zero(ts, desc) for name, desc in ts.fielddefs[msgtype][1]}
-    if values:
-        raise TypeError(f"{msgtype} has no field {', '.join(values)}")
-    return ts.types[msgtype](**fields)
-
-
-def _time(ts: Any, t_ns: int) -> Any:
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    return _make(ts, "builtin_interfaces/msg/Time", sec=sec, nanosec=nsec)
-
-
-def _header(ts: Any, t_ns: int, frame_id: str = "") -> Any:
-    return _make(ts, "std_msgs/msg/Header", stamp=_time(ts, t_ns), frame_id=frame_id)
-
-
 def _clamp_int(v: Optional[float], lo: int, hi: int) -> int:
     if v is None or not math.isfinite(v):
         return 0
     return int(min(max(round(v), lo), hi))
-
-
-def confidence_of(var_mm2: float, profile: Profile) -> float:
-    """Their filter's confidence for a variance: ``sd = sd_at_full * full / confidence``
-    inverted, at most ``confidence_full`` (the weight's range); 0 for no usable variance."""
-    tp_ = profile.team
-    if not (isinstance(var_mm2, (int, float)) and math.isfinite(var_mm2) and var_mm2 > 0.0):
-        return 0.0
-    return min(tp_.confidence_full, tp_.sd_at_full_mm * tp_.confidence_full / math.sqrt(var_mm2))
-
-
-def motion_commands(profile: Profile, goalie: bool) -> dict[str, str]:
-    """stance -> the ``action_type`` to publish for it: the inverse of the profile's
-    ``[motion]`` table. Among the commands of one stance: one whose ``[actions]`` entry is
-    that stance first, then (for the goalie) a ``goalie_`` command, else the first listed."""
-    best: dict[str, tuple[tuple[int, int, int], str]] = {}
-    for i, (action_type, stance) in enumerate(profile.motion.items()):
-        key = (profile.actions.get(action_type) == stance, action_type.startswith("goalie_") == goalie, -i)
-        if stance not in best or key > best[stance][0]:
-            best[stance] = (key, action_type)
-    return {stance: a for stance, (_, a) in best.items()}
 
 
 # ------------------------------------------------------------------ one robot's bag
@@ -331,8 +264,8 @@ class BagExport:
             if suffix == "vision/ball":
                 self._vision(bag, t, rec)
             elif suffix == "odometry":
-                bag.write("odometry", t, _make(self.ts, bag.msgtype("odometry"), header=_header(self.ts, t),
-                                               forward=rec.forward_mm, left=rec.left_mm, turn=rec.turn_rad))
+                bag.write("odometry", t, make_message(self.ts, bag.msgtype("odometry"), header=header_message(self.ts, t),
+                                                      forward=rec.forward_mm, left=rec.left_mm, turn=rec.turn_rad))
             elif suffix == "head":
                 bag.head = rec
                 self._joints(bag, t, rec)
@@ -363,23 +296,23 @@ class BagExport:
         d, h = float(v.distance_mm), float(v.heading_rad)
         x, y = (d, h) if self.p.vision.coordinates == "polar" else (d * math.cos(h), d * math.sin(h))
         ts = self.ts
-        feature = _make(ts, "runswift_interfaces/msg/VisionBallFeature",
-                        ball_coordinates=_make(ts, "geometry_msgs/msg/Point", x=x, y=y, z=0.0),
-                        ball_pixel_coordinates=_make(ts, "vision_msgs/msg/Point2D", x=float(v.pixel_x or 0.0),
-                                                     y=float(v.pixel_y or 0.0)),
-                        pixel_radius=_clamp_int(v.pixel_radius, 0, 65535), confidence_score=255)
+        feature = make_message(ts, "runswift_interfaces/msg/VisionBallFeature",
+                               ball_coordinates=make_message(ts, "geometry_msgs/msg/Point", x=x, y=y, z=0.0),
+                               ball_pixel_coordinates=make_message(ts, "vision_msgs/msg/Point2D", x=float(v.pixel_x or 0.0),
+                                                                   y=float(v.pixel_y or 0.0)),
+                               pixel_radius=_clamp_int(v.pixel_radius, 0, 65535), confidence_score=255)
         frame_id = self.inverse_cameras.get(v.camera or "top", next(iter(self.inverse_cameras.values()), ""))
-        bag.write("vision_ball", t, _make(ts, bag.msgtype("vision_ball"), header=_header(ts, t, frame_id),
-                                          ball_features=[feature]))
+        bag.write("vision_ball", t, make_message(ts, bag.msgtype("vision_ball"), header=header_message(ts, t, frame_id),
+                                                 ball_features=[feature]))
 
     def _joints(self, bag: _Bag, t: int, h: r.HeadAngles) -> None:
         j, typ = self.p.joints, bag.msgtype("joints")
         names = [f for f, _ in self.ts.fielddefs[typ][1]]
         if "position" in names:              # sensor_msgs/JointState: by name
-            msg = _make(self.ts, typ, header=_header(self.ts, t), name=[j.head_yaw, j.head_pitch],
-                        position=np.array([h.yaw_rad, h.pitch_rad], dtype=np.float64))
+            msg = make_message(self.ts, typ, header=header_message(self.ts, t), name=[j.head_yaw, j.head_pitch],
+                               position=np.array([h.yaw_rad, h.pitch_rad], dtype=np.float64))
         else:                                # a fixed array (the .bbd2 JointPositions): by index
-            msg = _default(self.ts, typ)
+            msg = default_message(self.ts, typ)
             msg.positions[j.head_yaw_index] = h.yaw_rad
             msg.positions[j.head_pitch_index] = h.pitch_rad
         bag.write("joints", t, msg)
@@ -387,31 +320,32 @@ class BagExport:
     def _pose(self, bag: _Bag, t: int, p: r.RobotPose) -> None:
         ts, k = self.ts, self.p.pose.scale_to_mm
         half = 0.5 * p.theta_rad
-        pose = _make(ts, "geometry_msgs/msg/Pose",
-                     position=_make(ts, "geometry_msgs/msg/Point", x=p.x_mm / k, y=p.y_mm / k, z=0.0),
-                     orientation=_make(ts, "geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(half),
-                                       w=math.cos(half)))
-        bag.write("pose", t, _make(ts, bag.msgtype("pose"), header=_header(ts, t, "field"), pose=pose))
+        pose = make_message(ts, "geometry_msgs/msg/Pose",
+                            position=make_message(ts, "geometry_msgs/msg/Point", x=p.x_mm / k, y=p.y_mm / k, z=0.0),
+                            orientation=make_message(ts, "geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(half),
+                                                     w=math.cos(half)))
+        bag.write("pose", t, make_message(ts, bag.msgtype("pose"), header=header_message(ts, t, "field"), pose=pose))
 
     def _team(self, bag: _Bag, t: int, p: r.TeamPacket) -> None:
         ts = self.ts
         sender = self.poses.get(p.sender)
         heading = (sender.theta_rad % (2.0 * math.pi)) if sender is not None else 0.0
-        info = _make(ts, "runswift_interfaces/msg/BehavioursRobotInfo", player_number=p.sender,
-                     robot_pos_x=sender.x_mm if sender else 0.0, robot_pos_y=sender.y_mm if sender else 0.0,
-                     heading=heading, ball_pos_x=p.ball_x_mm, ball_pos_y=p.ball_y_mm,
-                     confidence=confidence_of(p.ball_var_mm2, self.p),
-                     timestamp=_make(ts, "builtin_interfaces/msg/Time", sec=int(p.sent_ns // 1_000_000_000), nanosec=0),
-                     player_role=GOALIE_ROLE if self._goalkeeper(self._team_of(bag.player)) == p.sender else ATTACKER_ROLE)
-        bag.write("team", t, _make(ts, bag.msgtype("team"), behaviours_info=info))
+        info = make_message(ts, "runswift_interfaces/msg/BehavioursRobotInfo", player_number=p.sender,
+                            robot_pos_x=sender.x_mm if sender else 0.0, robot_pos_y=sender.y_mm if sender else 0.0,
+                            heading=heading, ball_pos_x=p.ball_x_mm, ball_pos_y=p.ball_y_mm,
+                            confidence=confidence_of(p.ball_var_mm2, self.p),
+                            timestamp=make_message(ts, "builtin_interfaces/msg/Time", sec=int(p.sent_ns // 1_000_000_000),
+                                                   nanosec=0),
+                            player_role=GOALIE_ROLE if self._goalkeeper(self._team_of(bag.player)) == p.sender else ATTACKER_ROLE)
+        bag.write("team", t, make_message(ts, bag.msgtype("team"), behaviours_info=info))
 
     def _motion(self, bag: _Bag, t: int, action_type: str) -> None:
         ts = self.ts
         head = bag.head
-        msg = _make(ts, bag.msgtype("motion"), stamp=_time(ts, t),
-                    body_command=_make(ts, "runswift_interfaces/msg/BodyCommand", action_type=action_type),
-                    head_command=_make(ts, "runswift_interfaces/msg/HeadCommand",
-                                       yaw=head.yaw_rad if head else 0.0, pitch=head.pitch_rad if head else 0.0))
+        msg = make_message(ts, bag.msgtype("motion"), stamp=time_message(ts, t),
+                           body_command=make_message(ts, "runswift_interfaces/msg/BodyCommand", action_type=action_type),
+                           head_command=make_message(ts, "runswift_interfaces/msg/HeadCommand",
+                                                     yaw=head.yaw_rad if head else 0.0, pitch=head.pitch_rad if head else 0.0))
         bag.write("motion", t, msg)
 
     def _ball(self, bag: _Bag, t: int, b: r.BallEstimate) -> None:
@@ -427,10 +361,10 @@ class BagExport:
     def _their_ball(self, bag: _Bag, t: int, x: Optional[float], y: Optional[float], vx: Optional[float],
                     vy: Optional[float], conf: Optional[float]) -> None:
         ts = self.ts
-        balls = [] if x is None else [_make(ts, "runswift_interfaces/msg/SeBall", pos_x=x, pos_y=y, vel_x=vx,
-                                            vel_y=vy, confidence=conf)]
-        bag.write("their_ball", t, _make(ts, bag.msgtype("their_ball"), header=_header(ts, t, "field"),
-                                         balls_absolute=balls))
+        balls = [] if x is None else [make_message(ts, "runswift_interfaces/msg/SeBall", pos_x=x, pos_y=y, vel_x=vx,
+                                                   vel_y=vy, confidence=conf)]
+        bag.write("their_ball", t, make_message(ts, bag.msgtype("their_ball"), header=header_message(ts, t, "field"),
+                                                balls_absolute=balls))
 
     # -- identity and the GameController --------------------------------------------------------
     def _team_of(self, player: int) -> int:
@@ -446,9 +380,9 @@ class BagExport:
         mates = sorted(n for n, i in self.infos.items() if i.team == team)[:7]
         current = np.zeros(7, dtype=np.uint8)
         current[:len(mates)] = [_clamp_int(n, 0, 255) for n in mates]
-        msg = _make(self.ts, bag.msgtype("robot_info"), player_number=_clamp_int(bag.player, 0, 255),
-                    team_number=_clamp_int(team, 0, 255), dynamic_player_number=_clamp_int(bag.player, 0, 255),
-                    current_players=current)
+        msg = make_message(self.ts, bag.msgtype("robot_info"), player_number=_clamp_int(bag.player, 0, 255),
+                           team_number=_clamp_int(team, 0, 255), dynamic_player_number=_clamp_int(bag.player, 0, 255),
+                           current_players=current)
         bag.write("robot_info", t, msg)
         bag.next_info = t + INFO_PERIOD_NS
 
@@ -467,16 +401,16 @@ class BagExport:
                     if n == bag.player:
                         bag.out.lost[f"penalty reason {pen.reason!r} (sent as {PENALTIES.get(code, code)})"] += 1
                 secs = _clamp_int(pen.secs_remaining, 0, 255)
-            players.append(_make(ts, "runswift_interfaces/msg/CommsRobotInfo", penalty=code, secs_till_unpenalised=secs))
-        ours = _make(ts, "runswift_interfaces/msg/CommsTeamInfo", team_number=_clamp_int(team, 0, 255),
-                     goalkeeper=_clamp_int(self._goalkeeper(team), 0, 255), players=players)
-        theirs = _make(ts, "runswift_interfaces/msg/CommsTeamInfo", team_number=(team + 1) % 256, goalkeeper=1)
+            players.append(make_message(ts, "runswift_interfaces/msg/CommsRobotInfo", penalty=code, secs_till_unpenalised=secs))
+        ours = make_message(ts, "runswift_interfaces/msg/CommsTeamInfo", team_number=_clamp_int(team, 0, 255),
+                            goalkeeper=_clamp_int(self._goalkeeper(team), 0, 255), players=players)
+        theirs = make_message(ts, "runswift_interfaces/msg/CommsTeamInfo", team_number=(team + 1) % 256, goalkeeper=1)
         state = _STATE_CODE.get(g.state, 0) if g is not None else 0
         phase = _PHASE_CODE.get(g.phase, 0) if g is not None else 0
         secondary = g.secondary_time_s if g is not None else None
-        msg = _make(ts, bag.msgtype("game"), packet_number=self.packet_number % 256,
-                    players_per_team=PLAYERS_PER_TEAM, game_phase=phase, state=state, first_half=1,
-                    secondary_time=_clamp_int(secondary, -32768, 32767), teams=[ours, theirs])
+        msg = make_message(ts, bag.msgtype("game"), packet_number=self.packet_number % 256,
+                           players_per_team=PLAYERS_PER_TEAM, game_phase=phase, state=state, first_half=1,
+                           secondary_time=_clamp_int(secondary, -32768, 32767), teams=[ours, theirs])
         self.packet_number += 1
         bag.write("game", t, msg)
         bag.next_gc = t + GC_PERIOD_NS

@@ -8,6 +8,7 @@ each field drives are in docs/bags.md.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Literal, Optional
@@ -193,3 +194,24 @@ def best_match(topics: dict[str, str]) -> tuple[Optional[Profile], list[Match]]:
     good = [(len(m.present), p.name, p) for p, m in fits if m.matches]
     best = max(good, key=lambda g: (g[0], g[1]))[2] if good else None
     return best, [m for _, m in fits]
+
+
+def confidence_of(var_mm2: float, profile: Profile) -> float:
+    """Their filter's confidence for a variance: ``sd = sd_at_full * full / confidence``
+    inverted, at most ``confidence_full`` (the weight's range); 0 for no usable variance."""
+    tp_ = profile.team
+    if not (isinstance(var_mm2, (int, float)) and math.isfinite(var_mm2) and var_mm2 > 0.0):
+        return 0.0
+    return min(tp_.confidence_full, tp_.sd_at_full_mm * tp_.confidence_full / math.sqrt(var_mm2))
+
+
+def motion_commands(profile: Profile, goalie: bool) -> dict[str, str]:
+    """stance -> the ``action_type`` to publish for it: the inverse of the profile's
+    ``[motion]`` table. Among the commands of one stance: one whose ``[actions]`` entry is
+    that stance first, then (for the goalie) a ``goalie_`` command, else the first listed."""
+    best: dict[str, tuple[tuple[int, int, int], str]] = {}
+    for i, (action_type, stance) in enumerate(profile.motion.items()):
+        key = (profile.actions.get(action_type) == stance, action_type.startswith("goalie_") == goalie, -i)
+        if stance not in best or key > best[stance][0]:
+            best[stance] = (key, action_type)
+    return {stance: a for stance, (_, a) in best.items()}
