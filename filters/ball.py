@@ -286,7 +286,8 @@ def _mode(state_mode: str, since_ns: int, now_ns: int, w: float, cfg: FilterConf
 def _imm_step():
     """filters.imm.imm_step, imported at the first IMM tick: not at the top, so the dual-mode
     presets load no compiled kernels, and not by an import statement in ``ball_step``, which
-    was ~2.5 us of every tick (docs/performance.md, "Ninth pass")."""
+    was ~0.5 us of every tick (timeit on the host of docs/performance.md's "Ninth pass"; the
+    cached call ~0.02 us)."""
     from filters.imm import imm_step
     return imm_step
 

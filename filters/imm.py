@@ -186,20 +186,47 @@ def _shown(v) -> Optional[np.ndarray]:
         return np.array(v, dtype=object)
 
 
+_ZERO3, _ZERO2 = (0.0, 0.0, 0.0), (0.0, 0.0)
+
+
+def _numbers(mu, dodo, dhead, dt) -> tuple[float, ...]:
+    """predict's numbers when they are not all plain floats: mu (2,), odometry (3,) (None:
+    none), head (2,) (None: none) and dt () read as float64 arrays, or refused."""
+    try:
+        m = np.array(mu, dtype=float)
+        odo = np.zeros(3) if dodo is None else np.array(dodo, dtype=float)
+        head = np.zeros(2) if dhead is None else np.array(dhead, dtype=float)
+        t = np.array(dt, dtype=float)
+        ok = m.shape == (2,) and odo.shape == (3,) and head.shape == (2,) and t.shape == ()
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        _refuse("predict", mu=_shown(mu), odometry=_shown(dodo), head=_shown(dhead), dt=_shown(dt))
+    return (*m.tolist(), *odo.tolist(), *head.tolist(), float(t))
+
+
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):
     """Mixing by the chain ``Pi``, then each model's time update (``kernels.imm_predict``).
     Returns (X, P, c, repairs, finite), c the predicted mode probabilities."""
     if not (_fits(X, (2, 4)) and _fits(P, (2, 4, 4)) and _fits(Pi, (2, 2))):
         _refuse("predict", X=X, P=P, Pi=Pi)
     extra = cfg.unstable_var_mm2_s * inp.dt if inp.unstable else 0.0
-    try:                                    # the kernel takes these as numbers: no arrays to build
-        m0, m1 = mu
-        fwd, left, turn = (0.0, 0.0, 0.0) if inp.dodo is None else inp.dodo
-        dyaw, dpitch = (0.0, 0.0) if inp.dhead is None else inp.dhead
-        m0, m1, fwd, left, turn = float(m0), float(m1), float(fwd), float(left), float(turn)
-        dt, extra, dyaw, dpitch = float(inp.dt), float(extra), float(dyaw), float(dpitch)
-    except (TypeError, ValueError):
-        _refuse("predict", mu=_shown(mu), odometry=_shown(inp.dodo), head=_shown(inp.dhead))
+    dodo, dhead, dt = inp.dodo, inp.dhead, inp.dt
+    # the kernel takes these as numbers, not arrays: tuples of plain floats (what tick_inputs and
+    # imm_step give) go straight in; anything else is read as arrays of the shapes the kernel
+    # expects, or refused (a string, a set or a dict unpacks too: none is a pair of numbers)
+    m0 = None
+    if type(mu) is tuple and (dodo is None or type(dodo) is tuple) and (dhead is None or type(dhead) is tuple):
+        try:
+            m0, m1 = mu
+            fwd, left, turn = _ZERO3 if dodo is None else dodo
+            dyaw, dpitch = _ZERO2 if dhead is None else dhead
+        except ValueError:                  # a tuple of another length
+            m0 = None
+    if not (type(m0) is float and type(m1) is float and type(fwd) is float and type(left) is float
+            and type(turn) is float and type(dyaw) is float and type(dpitch) is float and type(dt) is float):
+        m0, m1, fwd, left, turn, dyaw, dpitch, dt = _numbers(mu, dodo, dhead, dt)
+    extra = float(extra)
     Xn, Pn, c = np.empty((2, 4)), np.empty((2, 4, 4)), np.empty(2)
     r = _PREDICT(X, P, m0, m1, Pi, dt, extra, fwd, left, turn, dyaw, dpitch, packed(cfg), Xn, Pn, c)
     return Xn, Pn, c, (r if r >= 0 else -1 - r), r >= 0

@@ -262,15 +262,53 @@ def test_imm_checks_the_arrays_it_hands_the_unchecked_kernels():
     for mu, dodo, dhead, named in ((0.5, None, None, r"mu float64 \(\)"),
                                    ((0.5, 0.5), (1.0, 2.0), None, r"odometry float64 \(2,\)"),
                                    ((0.5, 0.5), None, ((0.1, 0.2),), r"head float64 \(1, 2\)"),
-                                   (("a", 0.5), None, (0.1, 0.2), r"mu object \(2,\), odometry NoneType , head float64 \(2,\)$"),
-                                   ((0.5, 0.5), (1.0, [2.0], 3.0), None, r"odometry object \(3,\), head NoneType $")):
+                                   (("a", 0.5), None, (0.1, 0.2),
+                                    r"mu object \(2,\), odometry NoneType , head float64 \(2,\), dt"),
+                                   ((0.5, 0.5), (1.0, [2.0], 3.0), None,
+                                    r"odometry object \(3,\), head NoneType , dt float64 \(\)$"),
+                                   # a string, a set or a dict of two unpacks into two values: none is read as numbers
+                                   ("12", None, None, r"mu float64 \(\), "), ({0.5, 0.25}, None, None, r"mu object \(\), "),
+                                   ({0.5: 1.0, 0.25: 2.0}, None, None, r"mu object \(\), "),
+                                   ((0.5, 0.5), "123", None, r"odometry float64 \(\), "),
+                                   ((np.array([0.5]), np.array([0.5])), None, None, r"mu float64 \(2, 1\), ")):
         t = types.SimpleNamespace(dt=1 / 30, unstable=False, dodo=dodo, dhead=dhead)
         with pytest.raises(TypeError, match=r"^imm.predict takes .*" + named):
             imm.predict(X, P, mu, Pi, t, cfg)
+    # numbers that are not plain floats in tuples are read as arrays: the same prediction
+    want = imm.predict(X, P, (0.75, 0.25), Pi, types.SimpleNamespace(dt=0.25, unstable=False, dodo=(10.0, 0.0, 0.0),
+                                                                     dhead=(0.0, 0.1)), cfg)
+    for mu, dodo, dhead, dt in (([0.75, 0.25], [10, 0, 0], [0, 0.1], 0.25), (np.array([0.75, 0.25]), (10, 0.0, 0.0),
+                                                                             np.array([0.0, 0.1]), np.float64(0.25))):
+        got = imm.predict(X, P, mu, Pi, types.SimpleNamespace(dt=dt, unstable=False, dodo=dodo, dhead=dhead), cfg)
+        assert all(np.array_equal(a, b) for a, b in zip(got[:3], want[:3])) and got[3:] == want[3:]
+    none = types.SimpleNamespace(dt=0.25, unstable=False, dodo=None, dhead=None)
+    got = imm.predict(X, P, [0.75, 0.25], Pi, none, cfg)                  # a list and no motions: the array way
+    assert np.array_equal(got[2], imm.predict(X, P, (0.75, 0.25), Pi, none, cfg)[2])
+    with pytest.raises(TypeError, match=r"dt object \(\)$"):
+        imm.predict(X, P, (0.5, 0.5), Pi, types.SimpleNamespace(dt="x", unstable=False, dodo=None, dhead=None), cfg)
     with pytest.raises(TypeError, match=r"^imm.predict takes .*: X float64 \(2, 4\), P float64 \(4, 4\), Pi float64"):
         imm.predict(X, np.asfortranarray(P[0]), (0.5, 0.5), Pi, None, cfg)
     with pytest.raises(TypeError, match=r"imm.predict .* Pi float64 \(2, 2\)$"):
         imm.predict(X, P, (0.5, 0.5), Pi.T, None, cfg)                 # a transposed view
+
+
+def test_imm_predict_takes_tuples_of_floats_without_arrays(monkeypatch):
+    """What the step gives (tuples of plain floats, or None for no motion) goes to the kernel
+    as it is: the array way (``imm._numbers``, ~10 us) is only for anything else."""
+    cfg = filter_preset("imm")
+    X, P = np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)) * 100.0
+    Pi = imm._transitions(1 / 30, cfg, 0.0)
+    want = [imm.predict(X, P, (0.75, 0.25), Pi, types.SimpleNamespace(dt=0.25, unstable=False, dodo=o, dhead=h), cfg)
+            for o, h in ((None, None), ((10.0, 0.0, 0.0), (0.0, 0.1)))]
+
+    def refuse(*_a):
+        raise AssertionError("predict took the array way")
+    monkeypatch.setattr(imm, "_numbers", refuse)
+    for (o, h), w in zip(((None, None), ((10.0, 0.0, 0.0), (0.0, 0.1))), want):
+        got = imm.predict(X, P, (0.75, 0.25), Pi, types.SimpleNamespace(dt=0.25, unstable=False, dodo=o, dhead=h), cfg)
+        assert np.array_equal(got[2], w[2]) and np.array_equal(got[0], w[0])
+    with pytest.raises(AssertionError, match="array way"):
+        imm.predict(X, P, [0.75, 0.25], Pi, types.SimpleNamespace(dt=0.25, unstable=False, dodo=None, dhead=None), cfg)
 
 
 def test_offnao_jit_chooses_the_backend(monkeypatch):

@@ -134,9 +134,6 @@ class CachedSummaries(SeekingReader):
         return summary
 
 
-_OK, _SKIP, _UNKNOWN, _MISMATCH, _DEFER = range(5)  # what a channel's messages become (LogReader._plan)
-
-
 def describe(e: BaseException) -> str:
     text = str(e).strip().splitlines()[0] if str(e).strip() else ""
     return f"{type(e).__name__}: {text}" if text else type(e).__name__
