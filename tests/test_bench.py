@@ -11,7 +11,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from offnao.bench.corpus import repeat_log
-from offnao.bench.suite import TARGETS, verdicts
+from offnao.bench.suite import PACKAGES, TARGETS, compile_bytecode, verdicts
 
 OFFNAO = str(Path(sys.executable).with_name("offnao"))
 KEYS = ("replay_ticks_per_s", "replay_warm_ticks_per_s", "replay_goalie_only_ticks_per_s", "jobs2_speedup",
@@ -36,6 +36,7 @@ def test_quick_bench_writes_every_key_with_its_verdict(tmp_path):
     assert res["machine"]["cores"] >= 1 and res["machine"]["python"].count(".") == 2
     assert res["machine"]["kernels_compiled"] is True and res["machine"]["numba"].count(".") >= 1
     assert res["machine"]["kernels_backend"] in ("aot", "jit")
+    assert res["machine"]["bytecode_compiled"] is True
     # the replay counted real ticks, and the memory of the 6x log was measured separately
     assert res["replay_ticks"] > 100 and res["logs"]["match60"]["bytes"] > 5 * res["logs"]["match10"]["bytes"]
     for k, (op, v) in TARGETS.items():
@@ -112,3 +113,22 @@ def test_the_filterpy_baseline_is_the_median_of_alternating_passes_after_a_warm_
     assert out["pipeline_ticks_per_s"] == 50.0 and out["filterpy_pipeline_ticks_per_s"] == 20.0
     assert out["speedup_vs_filterpy"] == 2.5
     assert "3 alternating passes" in notes["speedup_vs_filterpy"]
+
+
+def test_the_bench_compiles_the_packages_bytecode_first(monkeypatch):
+    """So that each timed process starts as an installed copy would, not compiling offnao's
+    modules from source (which every process does with PYTHONDONTWRITEBYTECODE set): one
+    module of each package."""
+    import importlib
+    import importlib.util
+
+    mods = [importlib.import_module(n) for n in ("offnao.cli.replay", "replay.io.reader", "filters.imm",
+                                                   "behaviour.goalie", "sim2d.engine")]
+    assert {m.__name__.split(".")[0] for m in mods} == set(PACKAGES)
+    pycs = [Path(importlib.util.cache_from_source(m.__file__)) for m in mods]
+    for pyc in pycs:
+        pyc.unlink(missing_ok=True)
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)
+    assert compile_bytecode() is True
+    for pyc, m in zip(pycs, mods):
+        assert pyc.is_file() and pyc.stat().st_mtime >= Path(m.__file__).stat().st_mtime, m.__name__

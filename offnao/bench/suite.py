@@ -42,6 +42,25 @@ def machine() -> dict[str, Any]:
             "platform": platform.platform(), "machine": platform.machine(), "offnao": ours}
 
 
+PACKAGES = ("offnao", "replay", "filters", "behaviour", "sim2d")
+
+
+def compile_bytecode() -> bool:
+    """Compile offnao's packages to bytecode before anything is timed, as pip does when it
+    installs a wheel. An editable install compiles nothing, and with PYTHONDONTWRITEBYTECODE
+    set every fresh process compiles offnao's modules from source again: ~45 ms of each
+    command's start-up on the machine of docs/performance.md ("The latest run"), which a user's
+    installed copy does not pay. False when a package could not be compiled (a read-only
+    tree: its processes then compile in memory)."""
+    import compileall
+    import importlib
+
+    ok = True
+    for name in PACKAGES:
+        ok = bool(compileall.compile_dir(str(Path(importlib.import_module(name).__file__).parent), quiet=1)) and ok
+    return ok
+
+
 def _ticks(run) -> int:
     return int(run.json()["summary"]["ticks"])
 
@@ -175,6 +194,7 @@ def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict
     """Every figure; ``say`` reports progress (one line per stage)."""
     out: dict[str, Any] = {"quick": quick, "machine": machine(), "started": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                                           time.gmtime())}
+    out["machine"]["bytecode_compiled"] = compile_bytecode()
     notes: dict[str, str] = {}
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="offnao-bench-") as d:
