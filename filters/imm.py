@@ -192,17 +192,16 @@ _ZERO3, _ZERO2 = (0.0, 0.0, 0.0), (0.0, 0.0)
 def _numbers(mu, dodo, dhead, dt) -> tuple[float, ...]:
     """predict's numbers when they are not all plain floats: mu (2,), odometry (3,) (None:
     none), head (2,) (None: none) and dt () read as float64 arrays, or refused."""
-    try:
-        m = np.array(mu, dtype=float)
-        odo = np.zeros(3) if dodo is None else np.array(dodo, dtype=float)
-        head = np.zeros(2) if dhead is None else np.array(dhead, dtype=float)
-        t = np.array(dt, dtype=float)
-        ok = m.shape == (2,) and odo.shape == (3,) and head.shape == (2,) and t.shape == ()
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        _refuse("predict", mu=_shown(mu), odometry=_shown(dodo), head=_shown(dhead), dt=_shown(dt))
-    return (*m.tolist(), *odo.tolist(), *head.tolist(), float(t))
+    m, odo, head, t = _shown(mu), _shown(dodo), _shown(dhead), _shown(dt)
+    if not (_floats(m, (2,)) and (odo is None or _floats(odo, (3,))) and (head is None or _floats(head, (2,)))
+            and _floats(t, ())):
+        _refuse("predict", mu=m, odometry=odo, head=head, dt=t)
+    return (*m.tolist(), *(_ZERO3 if odo is None else odo.tolist()), *(_ZERO2 if head is None else head.tolist()),
+            float(t))
+
+
+def _floats(a: Optional[np.ndarray], shape: tuple) -> bool:
+    return a is not None and a.dtype == np.float64 and a.shape == shape
 
 
 def predict(X: np.ndarray, P: np.ndarray, mu, Pi: np.ndarray, inp: TickInputs, cfg: FilterConfig):

@@ -61,37 +61,38 @@ class HeldWorld(msgspec.Struct, frozen=True):
         changed: dict[int, dict] = {}
         held_fields = _HELD
         for suffix, robot, record in items:
-            name = held_fields.get(suffix)
-            if name is not None and robot is not None:      # most messages: a sampled-and-held input
-                fields = changed.get(robot)
-                if fields is None:
-                    fields = changed[robot] = {}
+            name = held_fields.get(suffix)          # most messages: a sampled-and-held input
+            if name is None or robot is None:
+                if isinstance(record, r.GameState):
+                    game = record
+                    continue
+                if isinstance(record, r.TruthBall):
+                    truth_ball = record
+                    continue
+                if isinstance(record, r.TruthRobot):
+                    if robot is not None:
+                        truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
+                        truth_robots[robot] = record
+                    continue
+                if robot is None or not isinstance(record, (r.TeamPacket, r.CameraImage)):
+                    continue
+            fields = changed.get(robot)
+            if fields is None:
+                fields = changed[robot] = {}
+            if name is not None:
                 fields[name] = record
-            elif isinstance(record, r.GameState):
-                game = record
-            elif isinstance(record, r.TruthBall):
-                truth_ball = record
-            elif isinstance(record, r.TruthRobot):
-                if robot is not None:
-                    truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
-                    truth_robots[robot] = record
-            elif robot is not None:
-                fields = changed.get(robot)
-                if fields is None:
-                    fields = changed[robot] = {}
-                if isinstance(record, r.TeamPacket):
-                    held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
-                    # a robot that never ticks must not accumulate packets without bound
-                    fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
-                elif isinstance(record, r.CameraImage):
-                    held_im = fields.get("images", self.robots.get(robot, Held()).images)
-                    fields["images"] = (held_im + (record,))[-MAX_HELD_IMAGES:]
+            elif isinstance(record, r.TeamPacket):
+                held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
+                # a robot that never ticks must not accumulate packets without bound
+                fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
+            else:
+                held_im = fields.get("images", self.robots.get(robot, Held()).images)
+                fields["images"] = (held_im + (record,))[-MAX_HELD_IMAGES:]
         robots = self.robots
         if changed:
             robots = dict(self.robots)
-            for robot, fields in changed.items():
-                if fields:
-                    robots[robot] = msgspec.structs.replace(robots.get(robot, Held()), **fields)
+            for robot, fields in changed.items():                # each holds at least one field
+                robots[robot] = msgspec.structs.replace(robots.get(robot, Held()), **fields)
         return HeldWorld(robots=robots, game=game, truth_ball=truth_ball,
                          truth_robots=self.truth_robots if truth_robots is None else truth_robots)
 
