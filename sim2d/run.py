@@ -91,7 +91,8 @@ class _Deferred:
 def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[StepFn],
                  step_config: Any, skill_config: Optional[BehaviourConfig] = None,
                  progress: bool = False, preset: str = "physical", field: str = "spl2011",
-                 sim_config: Optional[SimConfig] = None, **params: Any) -> ScenarioResult:
+                 sim_config: Optional[SimConfig] = None, background_writer: bool = False,
+                 **params: Any) -> ScenarioResult:
     """Run scenario ``name`` (penalty: shots; patrol: trials; squat: variant; teamball:
     seconds; match: minutes) with our robots running ``step(state, tick, step_config)``.
 
@@ -100,7 +101,8 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     skill (default ``BehaviourConfig()``); ``preset`` is only recorded in the log's metadata.
     ``sim_config`` overrides the world/sensor model (its field is replaced by ``field``).
     The squat scenario runs no pipeline (``step`` may be None). Ctrl-C stops the run and
-    still closes the log."""
+    still closes the log. ``background_writer`` writes the log in a second process
+    (``sim2d.recorder.Recorder``); the wall time counts from before it starts."""
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})")
     allowed = PARAMS[name]
@@ -116,12 +118,13 @@ def run_scenario(name: str, *, seed: int, out: Union[str, Path], step: Optional[
     stop = _Deferred()
     with stop:                                 # from the log's first byte to its last
         return _staged(name, p, seed, out, meta, cfg, step, step_config, skill_config, progress, preset,
-                       field, stop)
+                       field, stop, background_writer)
 
 
 def _staged(name, p, seed, out, meta, cfg, step, step_config, skill_config, progress, preset, field,
-            stop: "_Deferred") -> ScenarioResult:
-    rec = Recorder(out, metadata=meta)
+            stop: "_Deferred", background_writer: bool = False) -> ScenarioResult:
+    t0 = time.perf_counter()
+    rec = Recorder(out, metadata=meta, background=background_writer)
     try:
         sim = Simulation(cfg, step or _no_step, step_config, rec, seed, skill_config=skill_config)
     except BaseException:                      # e.g. a seed numpy refuses: no log, the old file kept
@@ -135,7 +138,6 @@ def _staged(name, p, seed, out, meta, cfg, step, step_config, skill_config, prog
     trials: list[dict] = []
     interrupted = False
     signum = 0
-    t0 = time.perf_counter()
 
     def frame_done(n: int) -> None:            # between frames: the log holds whole records
         if stop.signum:

@@ -45,6 +45,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from offnao.pipeline.simulate import simulate
+    from replay.io.background import background_possible
     params = {k: getattr(args, k) for k in ("shots", "trials", "minutes", "players", "variant")
               if getattr(args, k) is not None}
     bags = args.format != "offnao"
@@ -69,8 +70,9 @@ def run(args) -> int:
     log = str(Path(tmp.name) / "sim.mcap") if tmp else args.out
     try:
         try:
+            # with a second core the log is written beside the simulation (replay.io.background)
             result = simulate(args.scenario, seed=args.seed, out=log, progress=sys.stderr.isatty(),
-                              preset=args.preset, field=field, **params)
+                              preset=args.preset, field=field, background_writer=background_possible(), **params)
         except ValueError as e:  # a parameter the scenario does not take
             raise UserError(str(e)) from None
         if not bags:
