@@ -249,13 +249,13 @@ class RobotBody:
         return to_field(off[0], off[1], x, y, th)
 
     def snap(self) -> None:
-        """Put every part exactly where the pose and current geometry say (no velocity)."""
+        """Put every part exactly where the pose and current geometry say. Velocities are
+        ``drive``'s: it sets every part's before each physics step, the only place they act
+        (zeroing them here too was ~4 % of a simulation: docs/performance.md, "Tenth pass")."""
         g = self._geom
         for body, off in ((self.base, (0.0, 0.0)), (self.lfoot, g.lfoot), (self.rfoot, g.rfoot)):
             body.position = self._part_pose(off, self.x, self.y, self.theta)
             body.angle = self.theta
-            body.velocity = (0.0, 0.0)
-            body.angular_velocity = 0.0
 
     def drive(self, t_end: float, x1: float, y1: float, th1: float, dt: float) -> None:
         """Set velocities so every part reaches its end-of-frame pose over dt; reshape the base."""
@@ -263,13 +263,16 @@ class RobotBody:
         if self.motion.keys is None:
             self.reshape(t_end)
         dth = wrap(th1 - self.theta)
+        speeds = []
         for body, off in ((self.base, (0.0, 0.0)), (self.lfoot, g.lfoot), (self.rfoot, g.rfoot)):
             px, py = self._part_pose(off, x1, y1, th1)
             bx, by = body.position
-            body.velocity = ((px - bx) / dt, (py - by) / dt)
+            vx, vy = (px - bx) / dt, (py - by) / dt
+            body.velocity = (vx, vy)
             body.angular_velocity = dth / dt
+            speeds.append(math.sqrt(vx ** 2 + vy ** 2))   # pymunk's Vec2d.length of what was set, not read back
         self._geom = g
-        self.part_speed = max(body.velocity.length for body in (self.base, self.lfoot, self.rfoot))
+        self.part_speed = max(speeds)
         self.part_speed += abs(dth / dt) * 650.0  # a dived body's far end sweeps when turning
         self.x, self.y, self.theta = x1, y1, wrap(th1)
 

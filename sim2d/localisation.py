@@ -15,12 +15,14 @@ The logged RobotPose is truth + e with cov = diag(var_x, var_y, var_theta).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from replay.core.field import FieldGeometry
 from replay.core.geometry import wrap
 from sim2d.config import LocalisationConfig, VisionConfig
-from sim2d.sensors import camera_height, in_view
+from sim2d.sensors import camera_height
 
 
 def landmarks(f: FieldGeometry) -> np.ndarray:
@@ -54,15 +56,22 @@ class Localisation:
 
     def landmarks_seen(self, x: float, y: float, theta: float, stance: str, yaw: float,
                        pitch: float) -> int:
+        """How many landmarks are inside a camera's view and ``landmark_range_mm``: each tested
+        as ``sensors.in_view`` tests it, with its bearing off the head's yaw worked out once for
+        both cameras (docs/performance.md, "Tenth pass": ``in_view`` was called ~26 times a tick)."""
         d = self.marks - (x, y)
         dist = np.hypot(d[:, 0], d[:, 1])
         bearing = np.arctan2(d[:, 1], d[:, 0]) - theta
         near = np.nonzero(dist < self.cfg.landmark_range_mm)[0]
+        cams = [(0.5 * cam.hfov_rad, camera_height(stance, cam), cam.tilt_rad + pitch, 0.5 * cam.vfov_rad)
+                for cam in (self.vision.top, self.vision.bottom)]
         n = 0
-        for i in near:
-            for cam in (self.vision.top, self.vision.bottom):
-                if in_view(cam, camera_height(stance, cam), yaw, pitch, float(dist[i]),
-                           float(bearing[i]), self.cfg.landmark_range_mm):
+        for di, bi in zip(dist[near].tolist(), bearing[near].tolist()):
+            if di < 1.0:                                   # (and within range: ``near``)
+                continue
+            off = abs(wrap(bi - yaw))
+            for half_h, h, axis, half_v in cams:
+                if not off > half_h and abs(math.atan2(h, di) - axis) <= half_v:
                     n += 1
                     break
         return n
