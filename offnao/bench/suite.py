@@ -202,7 +202,10 @@ def run_bench(quick: bool, say: Callable[[str], None] = lambda _s: None) -> dict
         say("simulating the logs")
         c = corpus.build(Path(d), quick)
         out["sim_realtime_factor"] = round(c.match10_sim_s / c.match10_sim_wall_s, 1) if c.match10_sim_wall_s else None
-        notes["sim_realtime_factor"] = "match10: a 5-robot match, simulated seconds over the simulator's wall time"
+        from replay.io.background import background_possible
+        notes["sim_realtime_factor"] = ("match10: a 5-robot match, simulated seconds over the simulator's wall time; "
+                                        + ("the log written by a second process" if background_possible()
+                                           else "the log written in-process (one core)"))
         # memory first: on Linux a child's ru_maxrss starts from this process's resident size
         # at the fork, so it is measured before this process holds any replay results
         for what, fn in (("memory", lambda: _memory_figures(c, out, notes)),
