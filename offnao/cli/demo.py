@@ -53,15 +53,19 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from offnao.pipeline.simulate import simulate
+    from replay.io.background import background_possible
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     tty = sys.stderr.isatty()
     report: dict = {}
-    pen = simulate("penalty", seed=args.seed, out=out / "penalty.mcap", progress=tty, shots=PENALTY_SHOTS)
+    bg = background_possible()          # the logs written beside the simulation, as by `offnao sim`
+    pen = simulate("penalty", seed=args.seed, out=out / "penalty.mcap", progress=tty, shots=PENALTY_SHOTS,
+                   background_writer=bg)
     print(pen.summary_line())
     report["penalty"] = {"sim": pen.to_dict(), **_replay(out / "penalty.mcap", out, "penalty", video=True)}
-    match = simulate("match", seed=args.seed, out=out / "match.mcap", progress=tty, minutes=MATCH_MINUTES)
+    match = simulate("match", seed=args.seed, out=out / "match.mcap", progress=tty, minutes=MATCH_MINUTES,
+                     background_writer=bg)
     print(match.summary_line())
     report["match"] = {"sim": match.to_dict(), **_replay(out / "match.mcap", out, "match", video=False)}
     report["seconds"] = round(time.perf_counter() - t0, 2)
