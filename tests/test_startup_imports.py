@@ -55,3 +55,19 @@ def test_a_bag_is_still_told_apart_from_an_offnao_log(tmp_path):
     db.write_bytes(b"SQLite format 3\x00" + bytes(100))
     assert bag_kind(db) == "sqlite3"
     assert bag_kind(tmp_path / "missing") is None
+
+
+def test_a_command_looks_up_offnao_s_version_only_when_asked(tmp_path):
+    """``--version`` reads the installed version through importlib.metadata (~13 ms with the
+    lookup); building the parser for any other command must not."""
+    log = write_minilog(tmp_path / "mini.mcap", frames=30)
+    probe = ("import contextlib, io, sys\nfrom offnao.cli.main import main\n"
+             f"with contextlib.redirect_stdout(io.StringIO()):\n    assert main(['replay', {str(log)!r}, '--json']) == 0\n"
+             "print('importlib.metadata' in sys.modules)")
+    p = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip().splitlines()[-1] == "False", p.stdout + p.stderr
+    v = subprocess.run([sys.executable, "-m", "offnao", "--version"], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    import tomllib
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert v.returncode == 0 and v.stdout.strip() == f"offnao {version}", v.stdout + v.stderr

@@ -43,11 +43,24 @@ def _version() -> str:
         return "(not installed)"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, its number looked up only when asked: importlib.metadata and the lookup
+    were ~13 ms of every command's start-up (docs/performance.md, "Tenth pass")."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show offnao's version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"offnao {_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="offnao", description=(
         "Replay robot-soccer logs: re-run the ball model and the goalie frame by frame, "
         "explain every decision, render and export."))
-    ap.add_argument("--version", action="version", version=f"offnao {_version()}")
+    ap.add_argument("--version", action=_VersionAction)
     sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for cmd in COMMANDS:
         cmd.add_parser(sub)
