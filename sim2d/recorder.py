@@ -20,7 +20,7 @@ from replay.core import records as r
 from replay.core import topics as tp
 from replay.core.schemas import schema_bytes
 from replay.core.tick import Tick
-from replay.io.background import BackgroundLogWriter
+from replay.io.background import BackgroundLogWriter, BackgroundUnavailable
 from replay.io.writer import LogWriter
 
 _ENC = msgspec.json.Encoder()
@@ -43,8 +43,11 @@ class Recorder:
 
     def __init__(self, path: Union[str, Path], metadata: Optional[dict[str, str]] = None,
                  background: bool = False) -> None:
-        self.writer: Union[LogWriter, BackgroundLogWriter] = (
-            BackgroundLogWriter(path, metadata=metadata) if background else LogWriter(path, metadata=metadata))
+        self.writer: Union[LogWriter, BackgroundLogWriter]
+        try:
+            self.writer = BackgroundLogWriter(path, metadata=metadata) if background else LogWriter(path, metadata=metadata)
+        except BackgroundUnavailable:  # no second process to be had: in-process, the same log
+            self.writer = LogWriter(path, metadata=metadata)
         self.path = str(path)
         self._info: dict[int, r.RobotInfo] = {}
         self._game: Optional[r.GameState] = None
@@ -57,16 +60,6 @@ class Recorder:
         self.writer.write_raw(topic, r.schema_name(t), schema_bytes(t), data, t_ns)
         self.messages += 1
         return rec
-
-    def _record(self, topic: str, record: r.Record, t_ns: int) -> None:
-        """``write`` for a record nothing reads back (outputs, truth): decoded only when its
-        bytes hold a null, which for a number field is a NaN and fails to decode, as in ``write``."""
-        t = type(record)
-        data = _ENC.encode(record)
-        if b"null" in data:
-            roundtrip(record)
-        self.writer.write_raw(topic, r.schema_name(t), schema_bytes(t), data, t_ns)
-        self.messages += 1
 
     def set_game(self, game: r.GameState, t_ns: int) -> None:
         if game != self._game:
@@ -91,15 +84,15 @@ class Recorder:
 
     def outputs(self, robot: int, t_ns: int, outputs) -> None:
         """Write the pipeline's outputs exactly as produced."""
-        self._record(tp.robot_topic(robot, "ball"), outputs.ball, t_ns)
-        self._record(tp.robot_topic(robot, "team_ball"), outputs.team_ball, t_ns)
+        self.write(tp.robot_topic(robot, "ball"), outputs.ball, t_ns)
+        self.write(tp.robot_topic(robot, "team_ball"), outputs.team_ball, t_ns)
         if outputs.decision is not None:
-            self._record(tp.robot_topic(robot, "behaviour"), outputs.decision, t_ns)
+            self.write(tp.robot_topic(robot, "behaviour"), outputs.decision, t_ns)
 
     def truth(self, t_ns: int, ball: r.TruthBall, robots: dict[int, r.TruthRobot]) -> None:
-        self._record(tp.TRUTH_BALL, ball, t_ns)
+        self.write(tp.TRUTH_BALL, ball, t_ns)
         for n, rec in robots.items():
-            self._record(tp.truth_robot_topic(n), rec, t_ns)
+            self.write(tp.truth_robot_topic(n), rec, t_ns)
 
     def close(self) -> None:
         self.writer.close()

@@ -152,9 +152,13 @@ def _alive(pid: int) -> bool:
         return True
 
 
+@pytest.mark.skipif(not background.background_possible(), reason="offnao sim writes in-process here")
 def test_ctrl_c_to_the_whole_group_still_saves_the_simulation(tmp_path):
-    """A terminal's Ctrl-C reaches the writer process too: it ignores it, the simulation stops
-    at the next frame and closes the log, which the writer finishes."""
+    """A terminal's Ctrl-C reaches the writer process too; the simulation stops at the next
+    frame and closes the log, which the writer finishes. (The writer is forked inside the
+    simulation's deferred signal handling, so it would survive the signal even without its
+    own SIG_IGN: the ``_SIGNALLED`` tests below check that part, with Python's default
+    handlers.) The command must have a writer process when it is signalled."""
     target = tmp_path / "sim.mcap"
     proc = subprocess.Popen([OFFNAO, "sim", "match", "--minutes", "20", "--seed", "1", "--out", str(target)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
@@ -164,6 +168,8 @@ def test_ctrl_c_to_the_whole_group_still_saves_the_simulation(tmp_path):
         time.sleep(0.02)
     time.sleep(0.5)
     assert proc.poll() is None, "the simulation finished before it could be interrupted"
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    assert len(children) == 1, "no writer process"
     os.killpg(proc.pid, signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -176,7 +182,9 @@ def test_the_cli_uses_a_second_process_only_where_it_can(monkeypatch):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
     assert not background.background_possible()
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    assert background.background_possible() == background.can_fork()
+    assert background.background_possible() == sys.platform.startswith("linux")
+    monkeypatch.setattr(sys, "platform", "darwin")
+    assert not background.background_possible()
 
 
 _SIGNALLED = """
@@ -208,3 +216,117 @@ def test_the_writer_process_ignores_signals_meant_for_the_producer(tmp_path, sig
     out, err = proc.communicate("go\n", timeout=60)
     assert proc.returncode == 0 and "closed" in out, err
     assert sum(1 for m in LogReader(path) if m.status == "ok") == 2000
+
+
+def _schema():
+    from replay.core.schemas import schema_bytes
+    return r.schema_name(r.GameState), schema_bytes(r.GameState)
+
+
+def test_a_full_disk_reports_its_first_error_without_a_traceback(tmp_path, monkeypatch, capfd):
+    """The disk fills while writing, and again while the close of the abort flushes (as a real
+    full disk does): the first error is the one raised, the child prints nothing, no file is left."""
+    real_write, real_abort = LogWriter.write_raw, LogWriter.abort
+    count = []
+
+    def write(self, *a, **k):
+        count.append(1)
+        if len(count) > 600:
+            raise OSError(28, "No space left on device")
+        return real_write(self, *a, **k)
+
+    def abort(self):
+        real_abort(self)
+        raise OSError(28, "No space left on device (again)")
+
+    monkeypatch.setattr(LogWriter, "write_raw", write)
+    monkeypatch.setattr(LogWriter, "abort", abort)
+    path = tmp_path / "full.mcap"
+    w = BackgroundLogWriter(path)
+    name, schema = _schema()
+    with pytest.raises(OSError) as e:
+        for k in range(5000):
+            w.write_raw("/game", name, schema, _game_bytes(), k)
+        w.close()
+    assert e.value.errno == 28 and str(e.value.strerror) == "No space left on device"
+    assert "Traceback" not in capfd.readouterr().err
+    assert not path.exists() and stray_temporaries(tmp_path) == []
+
+
+def test_a_killed_writer_process_leaves_no_temporary_file(tmp_path):
+    """The OOM killer or a kill -9 takes the child before it can clean up: the producer's close
+    says so and removes the temporary file the child was writing."""
+    path = tmp_path / "killed.mcap"
+    w = BackgroundLogWriter(path)
+    name, schema = _schema()
+    for k in range(1500):
+        w.write_raw("/game", name, schema, _game_bytes(), k)
+    assert stray_temporaries(tmp_path)               # the child's file, being written
+    os.kill(w._proc.pid, signal.SIGKILL)
+    w._proc.join()
+    with pytest.raises(OSError, match="log writer process stopped"):
+        for k in range(5000):                         # a send finds the pipe broken, or the close the child gone
+            w.write_raw("/game", name, schema, _game_bytes(), k)
+        w.close()
+    assert not path.exists() and stray_temporaries(tmp_path) == []
+
+
+def test_a_programming_error_is_one_at_the_call_not_a_file_error_later(tmp_path):
+    w = BackgroundLogWriter(tmp_path / "x.mcap")
+    name, schema = _schema()
+    with pytest.raises(TypeError):
+        w.write_raw("/game", name, schema, "not bytes", 1)
+    with pytest.raises(TypeError):
+        w.write_raw("/game", name, schema, None, 1)
+    with pytest.raises(TypeError):
+        w.write_raw(7, name, schema, _game_bytes(), 1)
+    with pytest.raises(ValueError):
+        w.write_raw("/game", name, schema, _game_bytes(), -1)
+    data = bytearray(_game_bytes())
+    w.write_raw("/game", name, schema, data, 2)       # copied: changing it afterwards changes nothing
+    data[:] = b"x" * len(data)
+    w.close()
+    msgs = list(LogReader(tmp_path / "x.mcap"))
+    assert [(m.log_time_ns, m.status, m.record) for m in msgs] == [(2, "ok", GAME)]
+    with pytest.raises(ValueError):                   # closed
+        w.write_raw("/game", name, schema, _game_bytes(), 3)
+
+
+def test_a_failure_that_is_not_the_file_s_is_not_reported_as_one(tmp_path, monkeypatch):
+    """A bug in the child (not an OSError) comes back as a RuntimeError: an internal error,
+    not a bad output file."""
+    def broken(self, *a, **k):
+        raise KeyError("a bug")
+
+    monkeypatch.setattr(LogWriter, "write_raw", broken)
+    w = BackgroundLogWriter(tmp_path / "bug.mcap")
+    name, schema = _schema()
+    w.write_raw("/game", name, schema, _game_bytes(), 1)
+    with pytest.raises(RuntimeError, match="KeyError"):
+        w.close()
+    assert stray_temporaries(tmp_path) == []
+
+
+def test_no_process_to_be_had_falls_back_to_writing_in_process(tmp_path, monkeypatch):
+    import multiprocessing.context
+
+    def no_fork(self):
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", no_fork)
+    rec = Recorder(tmp_path / "f.mcap", background=True)
+    assert isinstance(rec.writer, LogWriter)
+    rec.write("/game", GAME, 5)
+    rec.close()
+    assert [m.record for m in LogReader(tmp_path / "f.mcap")] == [GAME]
+
+
+def test_outputs_and_truth_are_still_checked_as_they_are_written(tmp_path):
+    """What the simulator writes is decoded back, outputs and truth included: a value outside
+    its type fails there, not later as an invalid message in the log."""
+    import msgspec
+    rec = Recorder(tmp_path / "t.mcap")
+    with pytest.raises(msgspec.ValidationError):
+        rec.truth(1, r.TruthBall(x_mm=0.0, y_mm=0.0, vx_mm_s=0.0, vy_mm_s=0.0),
+                  {6: r.TruthRobot(x_mm=0.0, y_mm=0.0, theta_rad=0.0, stance="flying")})
+    rec.abort()

@@ -47,6 +47,11 @@ class LogWriter:
         self._closed = False
         self._encoder = msgspec.json.Encoder()
 
+    @property
+    def temporary_path(self) -> Optional[str]:
+        """The file being written until ``close`` renames it (None for a stream)."""
+        return str(self._atomic.tmp) if self._atomic is not None else None
+
     def _channel(self, topic: str, name: str, data: bytes, encoding: str = "jsonschema",
                  message_encoding: str = "json") -> int:
         key = (topic, name, message_encoding)
