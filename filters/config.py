@@ -95,6 +95,15 @@ class FilterConfig:
                                            "'kick'; cf. §2.1.2, B-Human's clipped balls)")
     imm_own_kick_reach_mm: float = param(500.0, ge=0.0, le=5000.0, cite="(ours) a ball this close may be the one "
                                          "the robot is kicking")
+    imm_near_kick_rate_per_s: float = param(5.0, gt=0.0, le=1000.0, cite="(ours) stationary -> moving rate while "
+                                            "the ball is within imm_near_reach_mm of a teammate (its position "
+                                            "from its last team packet): a ball at a robot's feet is the one "
+                                            "about to be kicked or pushed (docs/filters.md, 'Robots at the "
+                                            "ball': recall 83.4 -> 86.7 % on the validation matches)")
+    imm_near_reach_mm: float = param(300.0, ge=0.0, le=5000.0, cite="(ours) how close to a robot's centre the "
+                                     "ball counts as at its feet (a Nao's feet reach ~200 mm ahead)")
+    imm_mate_age_s: float = param(1.0, gt=0.0, le=60.0, cite="(ours) a teammate's position is used until its "
+                                  "packet is this old (5 packets at the simulator's 5 Hz)")
     imm_kick_sd_mm_s: float = param(1500.0, gt=0.0, le=20000.0, cite="(ours) the stationary model's velocity "
                                     "sd: the speed a kick may give it (its mean velocity stays 0)")
     imm_clutter_per_m2: float = param(5.0e-4, ge=1.0e-12, le=1.0e6, cite="(ours) false positives per m^2 per frame "

@@ -81,6 +81,7 @@ class ImmState(msgspec.Struct, frozen=True):
     replaced: bool = False                                # the ball may have been placed since the last used detection
     unseen_s: float = 0.0                                 # seconds since a detection was used
     seen_speed_mm_s: float = 0.0                          # the moving model's speed after that detection
+    mates: tuple[tuple[int, float, float, int], ...] = ()  # (sender, field x, y, sent_ns): each teammate's last position
     rejected: int = 0
     repairs: int = 0
     gated: int = 0
@@ -98,19 +99,57 @@ def _rolled(seen_speed_mm_s: float, unseen_s: float, cfg: FilterConfig) -> float
     return max(0.0, seen_speed_mm_s - cfg.decel_mm_s2 * unseen_s)
 
 
-def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = False) -> np.ndarray:
+def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = False,
+                 near: bool = False) -> np.ndarray:
     """Pi[i, j] = P(model j now | model i before) over dt seconds. The moving -> stationary
     rate depends on the moving model's speed: a ball that has rolled out (under
     ``stopped_mm_s``) stops at ``imm_stopped_rate_per_s``, a rolling one only when something
     stops it (``imm_stop_rate_per_s``). This is the transition model the mode follows while
-    the ball is unseen.
+    the ball is unseen. The kick rate is the robot's own-kick rate while it kicks, the
+    near-kick rate while the ball is at a robot's feet (``_at_a_robot``), otherwise the plain one.
 
     The chain is the exact solution of the two-state continuous-time chain with those rates
     (a: stop, b: kick): Pi(dt) = E + exp(-(a + b) dt) (I - E), E's rows the equilibrium
     (b, a) / (a + b); so Pi(dt1) Pi(dt2) = Pi(dt1 + dt2) and a dropped frame changes nothing."""
     a = cfg.imm_stopped_rate_per_s if speed < cfg.stopped_mm_s else cfg.imm_stop_rate_per_s
-    b = cfg.imm_own_kick_rate_per_s if own_kick else cfg.imm_kick_rate_per_s
+    b = (cfg.imm_own_kick_rate_per_s if own_kick else
+         cfg.imm_near_kick_rate_per_s if near else cfg.imm_kick_rate_per_s)
     return _chain(dt, a, b)
+
+
+def _mates(held: tuple, tick: Tick, cfg: FilterConfig) -> tuple:
+    """Each teammate's last known position (field frame): the held ones updated by this tick's
+    packets that carry one, and dropped once older than ``imm_mate_age_s``."""
+    rx = tick.team_rx
+    oldest = tick.time_ns - cfg.imm_mate_age_s * 1e9
+    if not rx:                                   # most ticks: only the expiry
+        if not held or min(m[3] for m in held) >= oldest:
+            return held
+        return tuple(m for m in held if m[3] >= oldest)
+    latest = {m[0]: m for m in held}
+    for p in rx:
+        x, y = p.sender_x_mm, p.sender_y_mm
+        if x is not None and y is not None and p.sender != tick.robot and math.isfinite(x) and math.isfinite(y):
+            old = latest.get(p.sender)
+            if old is None or p.sent_ns >= old[3]:
+                latest[p.sender] = (p.sender, float(x), float(y), p.sent_ns)
+    return tuple(sorted(m for m in latest.values() if m[3] >= oldest))
+
+
+def _at_a_mate(x: np.ndarray, mu, mates: tuple, tick: Tick, cfg: FilterConfig) -> bool:
+    """Whether the ball (the IMM's combined position, put into the field frame through this
+    robot's pose estimate) is within ``imm_near_reach_mm`` of a teammate's last known position.
+    (The robot's own feet are not a case: its kicks have their own rate, and a ball merely near
+    it measured nothing, docs/filters.md.)"""
+    pose = tick.pose
+    if not mates or pose is None:
+        return False
+    a, b = mu
+    bx = a * float(x[MOVING][0]) + b * float(x[STATIONARY][0])
+    by = a * float(x[MOVING][1]) + b * float(x[STATIONARY][1])
+    fx, fy = to_field(bx, by, pose.x_mm, pose.y_mm, pose.theta_rad)
+    reach = cfg.imm_near_reach_mm
+    return any(math.hypot(mx - fx, my - fy) < reach for _, mx, my, _ in mates)
 
 
 @lru_cache(maxsize=64)
@@ -288,6 +327,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     # a change into a state where the referee places the ball (not the whistle to play on)
     replaced = prev.replaced or (prev.game is not None and game != prev.game and game != "playing")
     obs = inp.obs
+    mates = _mates(prev.mates, tick, cfg)
 
     if x is None:
         if obs is not None:
@@ -298,7 +338,8 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick), inp, cfg)
+            near = not own_kick and _at_a_mate(x, mu, mates, tick, cfg)
+            xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick, near), inp, cfg)
             repairs += rep
             if finite:
                 x, P, mu = xp, Pp, tuple(c.tolist())
@@ -355,7 +396,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
                    _ro(x) if valid else None, _ro(P) if valid else None,
                    (float(mu[0]), float(mu[1])), mode, fss, outliers,
                    _ro(cand) if cand is not None else None, _ro(cand_P) if cand_P is not None else None,
-                   cand_dt, tentative, game, replaced, unseen_s, seen_speed, rejected, repairs, gated)
+                   cand_dt, tentative, game, replaced, unseen_s, seen_speed, mates, rejected, repairs, gated)
     return new, estimate(tick, new, cfg)
 
 

@@ -155,8 +155,10 @@ def gc(team, goalkeeper, penalties=None, state=3, phase=0):
 
 
 def team_rx(sender, ball_x, ball_y, confidence):
+    """A teammate's broadcast; the sender stands at (100 sender, -50 sender) mm."""
     info = T["runswift_interfaces/msg/BehavioursRobotInfo"](
-        player_number=sender, robot_pos_x=0.0, robot_pos_y=0.0, heading=0.0, ball_pos_x=ball_x, ball_pos_y=ball_y,
+        player_number=sender, robot_pos_x=100.0 * sender, robot_pos_y=-50.0 * sender, heading=0.0,
+        ball_pos_x=ball_x, ball_pos_y=ball_y,
         confidence=confidence, timestamp=_time(7 * SEC), kick_success=False, player_role=1, my_ball=False,
         kicking_team=False, ref_detected=0)
     return T["runswift_interfaces/msg/CommsRCGCRRD"](behaviours_info=info)
@@ -446,12 +448,13 @@ def test_team_packets_own_echo_and_variance(tmp_path):
         msgs.append(("/gc/team_data", T0 + (k + 1) * 100_000_000, team_rx(sender, x, y, conf)))
     rep, log = import_one(tmp_path, msgs)
     got = [(t, m) for t, m in log["/robot/3/team/rx"]]
+    at = {2: {"sender_x_mm": 200.0, "sender_y_mm": -100.0}, 4: {"sender_x_mm": 400.0, "sender_y_mm": -200.0}}
     assert got == [(T0 + 2 * 100_000_000, {"sender": 2, "ball_x_mm": -1000.0, "ball_y_mm": 500.0,
-                                           "ball_var_mm2": 500.0 ** 2, "sent_ns": T0 + 2 * 100_000_000}),
+                                           "ball_var_mm2": 500.0 ** 2, "sent_ns": T0 + 2 * 100_000_000, **at[2]}),
                    (T0 + 3 * 100_000_000, {"sender": 4, "ball_x_mm": 250.0, "ball_y_mm": -750.0,
-                                           "ball_var_mm2": 250.0 ** 2, "sent_ns": T0 + 3 * 100_000_000}),
+                                           "ball_var_mm2": 250.0 ** 2, "sent_ns": T0 + 3 * 100_000_000, **at[4]}),
                    (T0 + 6 * 100_000_000, {"sender": 2, "ball_x_mm": 300.0, "ball_y_mm": 300.0,
-                                           "ball_var_mm2": 1000.0 ** 2, "sent_ns": T0 + 6 * 100_000_000})]
+                                           "ball_var_mm2": 1000.0 ** 2, "sent_ns": T0 + 6 * 100_000_000, **at[2]})]
     assert rep.robots[0].own_echoes == 2 and rep.robots[0].team_packets == 3
 
 

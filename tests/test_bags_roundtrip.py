@@ -167,7 +167,7 @@ def _team_expected(p: r.TeamPacket, t: int) -> r.TeamPacket | None:
         return None
     sd = sd_full * full / conf
     return r.TeamPacket(sender=p.sender, ball_x_mm=f32(p.ball_x_mm), ball_y_mm=f32(p.ball_y_mm),
-                        ball_var_mm2=sd * sd, sent_ns=t)
+                        ball_var_mm2=sd * sd, sent_ns=t, sender_x_mm=f32(p.sender_x_mm), sender_y_mm=f32(p.sender_y_mm))
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -197,8 +197,9 @@ def test_inputs_come_back_as_the_format_allows(runs, name):
             assert y.cov == [[sd * sd, 0.0, 0.0], [0.0, sd * sd, 0.0], [0.0, 0.0, sd_th * sd_th]]
         team_a, team_b = both("team/rx")
         want = [(t, e) for t, e in ((t, _team_expected(p, t)) for t, p in team_a) if e is not None]
-        assert [(t, p.sender, p.sent_ns, p.ball_x_mm, p.ball_y_mm) for t, p in team_b] == \
-            [(t, p.sender, p.sent_ns, p.ball_x_mm, p.ball_y_mm) for t, p in want]
+        assert [(t, p.sender, p.sent_ns, p.ball_x_mm, p.ball_y_mm, p.sender_x_mm, p.sender_y_mm) for t, p in team_b] == \
+            [(t, p.sender, p.sent_ns, p.ball_x_mm, p.ball_y_mm, p.sender_x_mm, p.sender_y_mm) for t, p in want]
+        assert all(p.sender_x_mm is not None for _, p in team_b)        # where the sender was, carried through
         for (_, p), (_, e) in zip(team_b, want):
             assert p.ball_var_mm2 == pytest.approx(e.ball_var_mm2, rel=1e-9)
         mot_a, mot_b = both("motion")

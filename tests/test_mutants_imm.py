@@ -141,6 +141,8 @@ class Ref:
             #    stops fast; the robot's own kick of a ball within reach kicks fast
             rolling = max(0.0, self.seen_speed - cfg.decel_mm_s2 * (self.unseen_s + dt))
             a = cfg.imm_stopped_rate_per_s if rolling < cfg.stopped_mm_s else cfg.imm_stop_rate_per_s
+            #    (its stationary model within reach; these ticks carry no teammates, whose feet
+            #    have their own rate: tests/test_imm_near.py)
             near = math.hypot(*self.x[1][:2]) < cfg.imm_own_kick_reach_mm
             b = cfg.imm_own_kick_rate_per_s if stance == "kick" and near else cfg.imm_kick_rate_per_s
             Pi = chain(dt, a, b)

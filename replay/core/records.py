@@ -94,13 +94,17 @@ class MotionState(Record, frozen=True):
 
 
 class TeamPacket(Record, frozen=True):
-    """A teammate's broadcast ball, as received (field frame)."""
+    """A teammate's broadcast ball, as received (field frame), and where the sender was (its
+    own pose estimate when it sent: rUNSWift's ``robot_pos_x``/``robot_pos_y``; absent in logs
+    from before it was recorded)."""
 
     sender: Int64
     ball_x_mm: float
     ball_y_mm: float
     ball_var_mm2: float
     sent_ns: Int64
+    sender_x_mm: Optional[float] = None
+    sender_y_mm: Optional[float] = None
 
 
 class RobotInfo(Record, frozen=True):

@@ -370,7 +370,10 @@ class RobotBag:
         sd = tp.sd_at_full_mm * tp.confidence_full / conf
         sent = t if tp.sent_time == "received" else int(b.timestamp.sec) * 1_000_000_000 + int(b.timestamp.nanosec)
         self.stats.team_packets += 1
-        return r.TeamPacket(sender=sender, ball_x_mm=x, ball_y_mm=y, ball_var_mm2=sd * sd, sent_ns=sent)
+        px, py = float(b.robot_pos_x), float(b.robot_pos_y)
+        at = (px, py) if finite(px, py) else (None, None)       # where the sender was (mm, field frame)
+        return r.TeamPacket(sender=sender, ball_x_mm=x, ball_y_mm=y, ball_var_mm2=sd * sd, sent_ns=sent,
+                            sender_x_mm=at[0], sender_y_mm=at[1])
 
     def _motion(self, t: int, m: Any) -> Iterator[tuple[int, str, r.Record]]:
         a = str(m.body_command.action_type)
