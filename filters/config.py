@@ -99,7 +99,7 @@ class FilterConfig:
                                             "the ball is within imm_near_reach_mm of a teammate (its position "
                                             "from its last team packet): a ball at a robot's feet is the one "
                                             "about to be kicked or pushed (docs/filters.md, 'Robots at the "
-                                            "ball': recall 83.4 -> 86.7 % on the validation matches)")
+                                            "ball': recall 83.4 -> 86.0 % on the validation matches)")
     imm_near_reach_mm: float = param(300.0, ge=0.0, le=5000.0, cite="(ours) how close to a robot's centre the "
                                      "ball counts as at its feet (a Nao's feet reach ~200 mm ahead)")
     imm_mate_age_s: float = param(1.0, gt=0.0, le=60.0, cite="(ours) a teammate's position is used until its "
