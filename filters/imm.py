@@ -42,6 +42,7 @@ import numpy as np
 
 from filters import aot, kernels, ukf
 from filters.config import FilterConfig
+from filters.mates import ball_at_a_mate, held_mates
 from filters.models import (
     TickInputs,
     chosen,
@@ -117,41 +118,6 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     return _chain(dt, a, b)
 
 
-def _mates(held: tuple, tick: Tick, cfg: FilterConfig) -> tuple:
-    """Each teammate's last known position (field frame): the held ones updated by this tick's
-    packets that carry one, and dropped once older than ``imm_mate_age_s``."""
-    rx = tick.team_rx
-    oldest = tick.time_ns - cfg.imm_mate_age_s * 1e9
-    if not rx:                                   # most ticks: only the expiry
-        if not held or min(m[3] for m in held) >= oldest:
-            return held
-        return tuple(m for m in held if m[3] >= oldest)
-    latest = {m[0]: m for m in held}
-    for p in rx:
-        x, y = p.sender_x_mm, p.sender_y_mm
-        if x is not None and y is not None and p.sender != tick.robot and math.isfinite(x) and math.isfinite(y):
-            old = latest.get(p.sender)
-            if old is None or p.sent_ns >= old[3]:
-                latest[p.sender] = (p.sender, float(x), float(y), p.sent_ns)
-    return tuple(sorted(m for m in latest.values() if m[3] >= oldest))
-
-
-def _at_a_mate(x: np.ndarray, mu, mates: tuple, tick: Tick, cfg: FilterConfig) -> bool:
-    """Whether the ball (the IMM's combined position, put into the field frame through this
-    robot's pose estimate) is within ``imm_near_reach_mm`` of a teammate's last known position.
-    (The robot's own feet are not a case: its kicks have their own rate, and a ball merely near
-    it measured nothing, docs/filters.md.)"""
-    pose = tick.pose
-    if not mates or pose is None:
-        return False
-    a, b = mu
-    bx = a * float(x[MOVING][0]) + b * float(x[STATIONARY][0])
-    by = a * float(x[MOVING][1]) + b * float(x[STATIONARY][1])
-    fx, fy = to_field(bx, by, pose.x_mm, pose.y_mm, pose.theta_rad)
-    reach = cfg.imm_near_reach_mm
-    return any(math.hypot(mx - fx, my - fy) < reach for _, mx, my, _ in mates)
-
-
 @lru_cache(maxsize=64)
 def _chain(dt: float, a: float, b: float) -> np.ndarray:
     """``_transitions``' matrix for the rates (a, b), once per (dt, a, b): a simulated log's
@@ -161,6 +127,13 @@ def _chain(dt: float, a: float, b: float) -> np.ndarray:
     pm, ps = b / (a + b), a / (a + b)
     e = math.exp(-(a + b) * dt)
     return _ro(np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]]))
+
+
+def _combined(x: np.ndarray, mu) -> tuple[float, float]:
+    """The IMM's combined ball position (robot frame): sum_j mu_j x_j."""
+    a, b = mu
+    return (a * float(x[MOVING][0]) + b * float(x[STATIONARY][0]),
+            a * float(x[MOVING][1]) + b * float(x[STATIONARY][1]))
 
 
 @lru_cache(maxsize=32)
@@ -327,7 +300,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     # a change into a state where the referee places the ball (not the whistle to play on)
     replaced = prev.replaced or (prev.game is not None and game != prev.game and game != "playing")
     obs = inp.obs
-    mates = _mates(prev.mates, tick, cfg)
+    mates = held_mates(prev.mates, tick, cfg)
 
     if x is None:
         if obs is not None:
@@ -338,7 +311,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            near = not own_kick and _at_a_mate(x, mu, mates, tick, cfg)
+            near = not own_kick and ball_at_a_mate(_combined(x, mu), mates, tick.pose, cfg)
             xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick, near), inp, cfg)
             repairs += rep
             if finite:

@@ -11,6 +11,7 @@ import pytest
 from filters import imm
 from filters.ball import ball_step
 from filters.config import filter_preset
+from filters.mates import ball_at_a_mate, held_mates
 from filters.team import team_packet
 from replay.core import records as r
 from replay.core.tick import Tick
@@ -64,42 +65,37 @@ def test_the_near_kick_rate_is_the_chain_s_kick_rate_and_the_own_kick_comes_firs
 def test_a_ball_is_at_a_mate_within_reach_of_its_position():
     import numpy as np
     reach = IMM.imm_near_reach_mm
-    X = np.array([[1000.0, 0.0, 0.0, 0.0], [1000.0, 0.0, 0.0, 0.0]])
-    t = tick(0, 1000.0)
     mate = ((2, 1000.0 + reach - 1.0, 0.0, 0),)
-    assert imm._at_a_mate(X, (0.5, 0.5), mate, t, IMM)
-    assert not imm._at_a_mate(X, (0.5, 0.5), ((2, 1000.0 + reach + 1.0, 0.0, 0),), t, IMM)
+    assert ball_at_a_mate((1000.0, 0.0), mate, POSE, IMM)
+    assert not ball_at_a_mate((1000.0, 0.0), ((2, 1000.0 + reach + 1.0, 0.0, 0),), POSE, IMM)
     # at the robot's own feet is not a case (its kicks have their own rate)
-    near_me = np.array([[reach - 100.0, 0.0, 0.0, 0.0], [reach - 100.0, 0.0, 0.0, 0.0]])
-    assert not imm._at_a_mate(near_me, (0.5, 0.5), (), t, IMM)
+    assert not ball_at_a_mate((reach - 100.0, 0.0), (), POSE, IMM)
     # the ball goes into the field frame through the robot's own pose
-    turned = Tick(robot=1, frame=0, time_ns=0, vision=t.vision,
-                  pose=r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=math.pi / 2, cov=POSE.cov))
-    assert imm._at_a_mate(X, (0.5, 0.5), ((2, 0.0, 1000.0, 0),), turned, IMM)
-    assert not imm._at_a_mate(X, (0.5, 0.5), mate, turned, IMM)
-    moved = Tick(robot=1, frame=0, time_ns=0, vision=t.vision,
-                 pose=r.RobotPose(x_mm=500.0, y_mm=-200.0, theta_rad=0.0, cov=POSE.cov))
-    assert imm._at_a_mate(X, (0.5, 0.5), ((2, 1500.0, -200.0, 0),), moved, IMM)
-    no_pose = Tick(robot=1, frame=0, time_ns=0, vision=t.vision)
-    assert not imm._at_a_mate(X, (0.5, 0.5), mate, no_pose, IMM)
-    # the combined position counts, weighted by the mode probabilities
+    turned = r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=math.pi / 2, cov=POSE.cov)
+    assert ball_at_a_mate((1000.0, 0.0), ((2, 0.0, 1000.0, 0),), turned, IMM)
+    assert not ball_at_a_mate((1000.0, 0.0), mate, turned, IMM)
+    moved = r.RobotPose(x_mm=500.0, y_mm=-200.0, theta_rad=0.0, cov=POSE.cov)
+    assert ball_at_a_mate((1000.0, 0.0), ((2, 1500.0, -200.0, 0),), moved, IMM)
+    assert not ball_at_a_mate((1000.0, 0.0), mate, None, IMM)
+    # the IMM asks with its combined position, weighted by the mode probabilities
     split = np.array([[1000.0, 0.0, 0.0, 0.0], [3000.0, 0.0, 0.0, 0.0]])
-    assert imm._at_a_mate(split, (0.9, 0.1), mate, t, IMM) and not imm._at_a_mate(split, (0.1, 0.9), mate, t, IMM)
+    assert imm._combined(split, (0.9, 0.1)) == pytest.approx((1200.0, 0.0))
+    assert imm._combined(split, (0.1, 0.9)) == pytest.approx((2800.0, 0.0))
 
 
 def test_teammates_positions_are_the_newest_and_expire():
     age_ns = int(IMM.imm_mate_age_s * 1e9)
-    held = imm._mates((), tick(0, rx=[packet(2, 100.0, 0.0, 0), packet(3, 200.0, 0.0, 0)]), IMM)
+    held = held_mates((), tick(0, rx=[packet(2, 100.0, 0.0, 0), packet(3, 200.0, 0.0, 0)]), IMM)
     assert held == ((2, 100.0, 0.0, 0), (3, 200.0, 0.0, 0))
     # an older packet does not replace a newer one; one without a position, a NaN, our own echo: ignored
     t = Tick(robot=1, frame=1, time_ns=FRAME, vision=tick(1).vision,
              team_rx=(packet(2, 999.0, 0.0, -5), packet(3, with_position=False, sent_ns=FRAME),
                       packet(3, math.nan, 0.0, FRAME), packet(1, 5.0, 5.0, FRAME), packet(2, 150.0, 1.0, FRAME)))
-    held = imm._mates(held, t, IMM)
+    held = held_mates(held, t, IMM)
     assert held == ((2, 150.0, 1.0, FRAME), (3, 200.0, 0.0, 0))
     late = Tick(robot=1, frame=2, time_ns=age_ns + 1, vision=tick(2).vision)
-    assert imm._mates(held, late, IMM) == ((2, 150.0, 1.0, FRAME),)       # 3's packet is too old now
-    assert imm._mates((), tick(3), IMM) == ()
+    assert held_mates(held, late, IMM) == ((2, 150.0, 1.0, FRAME),)       # 3's packet is too old now
+    assert held_mates((), tick(3), IMM) == ()
 
 
 def test_the_packet_carries_where_the_sender_is():

@@ -1,0 +1,55 @@
+"""Where the teammates are, for the IMM's transition model (ours; docs/filters.md, "Robots at
+the ball").
+
+A teammate's team packet carries its pose estimate (``TeamPacket.sender_x_mm``/``sender_y_mm``,
+as rUNSWift's robots broadcast ``robot_pos_x``/``robot_pos_y``). The IMM holds each teammate's
+last position (``held_mates``) and, while the ball is at one's feet (``ball_at_a_mate``), uses
+``imm_near_kick_rate_per_s`` as the chain's kick rate: a ball at a robot's feet is the one
+about to be kicked or pushed. Positions are (sender, field x mm, field y mm, sent_ns) tuples,
+so that the IMM's state stays a plain, comparable record.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+from filters.config import FilterConfig
+from replay.core import records as r
+from replay.core.geometry import to_field
+from replay.core.tick import Tick
+
+Mate = tuple[int, float, float, int]
+
+
+def held_mates(held: tuple[Mate, ...], tick: Tick, cfg: FilterConfig) -> tuple[Mate, ...]:
+    """Each teammate's last known position (field frame): the held ones updated by this tick's
+    packets that carry one (not the robot's own echo, finite, not older than the one held),
+    sorted by sender, and dropped once older than ``imm_mate_age_s``."""
+    rx = tick.team_rx
+    oldest = tick.time_ns - cfg.imm_mate_age_s * 1e9
+    if not rx:                                   # most ticks: only the expiry
+        if not held or min(m[3] for m in held) >= oldest:
+            return held
+        return tuple(m for m in held if m[3] >= oldest)
+    latest = {m[0]: m for m in held}
+    for p in rx:
+        x, y = p.sender_x_mm, p.sender_y_mm
+        if x is not None and y is not None and p.sender != tick.robot and math.isfinite(x) and math.isfinite(y):
+            old = latest.get(p.sender)
+            if old is None or p.sent_ns >= old[3]:
+                latest[p.sender] = (p.sender, float(x), float(y), p.sent_ns)
+    return tuple(sorted(m for m in latest.values() if m[3] >= oldest))
+
+
+def ball_at_a_mate(ball: tuple[float, float], mates: tuple[Mate, ...], pose: Optional[r.RobotPose],
+                   cfg: FilterConfig) -> bool:
+    """Whether the ball (robot frame, put into the field frame through this robot's pose
+    estimate) is within ``imm_near_reach_mm`` of a teammate's last known position. The robot's
+    own feet are not a case: its kicks have their own rate, and a ball merely near it measured
+    nothing (docs/filters.md)."""
+    if not mates or pose is None:
+        return False
+    fx, fy = to_field(ball[0], ball[1], pose.x_mm, pose.y_mm, pose.theta_rad)
+    reach = cfg.imm_near_reach_mm
+    return any(math.hypot(mx - fx, my - fy) < reach for _, mx, my, _ in mates)
