@@ -81,6 +81,12 @@ def test_a_ball_is_at_a_mate_within_reach_of_its_position():
     split = np.array([[1000.0, 0.0, 0.0, 0.0], [3000.0, 0.0, 0.0, 0.0]])
     assert imm._combined(split, (0.9, 0.1)) == pytest.approx((1200.0, 0.0))
     assert imm._combined(split, (0.1, 0.9)) == pytest.approx((2800.0, 0.0))
+    assert imm._combined(np.array([[0.0, 100.0, 0.0, 0.0], [0.0, 300.0, 0.0, 0.0]]), (0.5, 0.5)) == \
+        pytest.approx((0.0, 200.0))
+    # the distance is in both axes, and the reach itself is out
+    assert not ball_at_a_mate((1000.0, 0.0), ((2, 1000.0, reach + 1.0, 0),), POSE, IMM)
+    assert ball_at_a_mate((1000.0, 0.0), ((2, 1000.0, reach - 1.0, 0),), POSE, IMM)
+    assert not ball_at_a_mate((1000.0, 0.0), ((2, 1000.0 + reach, 0.0, 0),), POSE, IMM)
 
 
 def test_teammates_positions_are_the_newest_and_expire():
@@ -96,6 +102,17 @@ def test_teammates_positions_are_the_newest_and_expire():
     late = Tick(robot=1, frame=2, time_ns=age_ns + 1, vision=tick(2).vision)
     assert held_mates(held, late, IMM) == ((2, 150.0, 1.0, FRAME),)       # 3's packet is too old now
     assert held_mates((), tick(3), IMM) == ()
+    # exactly imm_mate_age_s old is still held, a nanosecond more is not: without packets and with
+    at_edge = Tick(robot=1, frame=3, time_ns=FRAME + age_ns, vision=tick(3).vision)
+    assert held_mates(((2, 150.0, 1.0, FRAME),), at_edge, IMM) == ((2, 150.0, 1.0, FRAME),)
+    assert held_mates(((2, 150.0, 1.0, FRAME), (3, 1.0, 1.0, FRAME - 1)), at_edge, IMM) == ((2, 150.0, 1.0, FRAME),)
+    with_rx = Tick(robot=1, frame=3, time_ns=FRAME + age_ns, vision=tick(3).vision, team_rx=(packet(4, 7.0, 7.0, FRAME),))
+    assert held_mates(((2, 150.0, 1.0, FRAME),), with_rx, IMM) == ((2, 150.0, 1.0, FRAME), (4, 7.0, 7.0, FRAME))
+    # an older packet arriving after a newer one does not replace it; one as new as it does
+    t = Tick(robot=1, frame=4, time_ns=2 * FRAME, vision=tick(4).vision,
+             team_rx=(packet(2, 150.0, 1.0, 2 * FRAME), packet(2, 999.0, 0.0, FRAME), packet(5, 1.0, 0.0, FRAME),
+                      packet(5, 2.0, 0.0, FRAME)))
+    assert held_mates((), t, IMM) == ((2, 150.0, 1.0, 2 * FRAME), (5, 2.0, 0.0, FRAME))
 
 
 def test_the_packet_carries_where_the_sender_is():
