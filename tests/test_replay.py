@@ -181,3 +181,20 @@ def test_summary_finds_the_one_non_positive_covariance_across_batches(minilog, m
     assert cov["not_positive"] == 1
     assert cov["min_eigenvalue_mm2"] == pytest.approx(-1.0)
     assert "1 ticks with a non-positive variance" in s.line()
+
+
+def test_the_summary_stacks_square_matrices_as_numpy_reads_them():
+    """``_stacked`` (np.fromiter over the rows) gives the array np.asarray gives, for 4 x 4 and
+    2 x 2 matrices; anything not square goes np.asarray's way (ragged rows: its ValueError)."""
+    import numpy as np
+
+    from offnao.inspect.summary import _stacked
+    rng = np.random.default_rng(5)
+    for k in (4, 2):
+        mats = rng.normal(size=(7, k, k)).tolist()
+        got = _stacked(mats)
+        assert got.shape == (7, k, k) and got.dtype == np.float64
+        assert np.array_equal(got, np.asarray(mats, dtype=float))
+    assert _stacked([[[1.0, 2.0, 3.0]], [[4.0, 5.0, 6.0]]]).shape == (2, 1, 3)     # 1 x 3: not square
+    with pytest.raises(ValueError):
+        _stacked([[[1.0, 2.0], [3.0, 4.0]], [[1.0, 2.0, 3.0], [4.0]]])

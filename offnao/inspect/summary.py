@@ -6,6 +6,7 @@ import math
 import sys
 from collections import Counter
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Iterable, Iterator, Optional
 
 import numpy as np
@@ -52,8 +53,7 @@ class ReplaySummary:
     def _flush(self) -> None:
         if not self._covs:
             return
-        mov = np.asarray([c[0] for c in self._covs], dtype=float)
-        sta = np.asarray([c[1] for c in self._covs], dtype=float)
+        mov, sta = _stacked([c[0] for c in self._covs]), _stacked([c[1] for c in self._covs])
         self._covs.clear()
         e = np.minimum(_smallest_eigenvalues(mov), _smallest_eigenvalues(sta))
         self.min_eig = min(self.min_eig, float(e.min()))
@@ -129,6 +129,17 @@ class ReplaySummary:
                    f"; {self.not_positive} ticks with a non-positive variance")
         return (f"replayed {self.ticks} ticks of robots {sorted(self.robots)}; "
                 f"{self.decision_changes} decision changes ({acts}){rmse}{cov}")
+
+
+def _stacked(matrices: list) -> np.ndarray:
+    """Square matrices given as lists of rows, as one (n, k, k) float array: flattened through
+    ``np.fromiter`` when they are all k x k (2.6 against 6.3 ms for 4,096 of the IMM's pairs,
+    docs/performance.md, "Tenth pass"), else as ``np.asarray`` reads them."""
+    k = len(matrices[0])
+    if all(len(m) == k and all(len(row) == k for row in m) for m in matrices):
+        flat = chain.from_iterable(chain.from_iterable(matrices))
+        return np.fromiter(flat, dtype=float, count=len(matrices) * k * k).reshape(len(matrices), k, k)
+    return np.asarray(matrices, dtype=float)
 
 
 def _smallest_eigenvalues(covs: np.ndarray) -> np.ndarray:
