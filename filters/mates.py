@@ -25,9 +25,13 @@ Mate = tuple[int, float, float, int]
 def held_mates(held: tuple[Mate, ...], tick: Tick, cfg: FilterConfig) -> tuple[Mate, ...]:
     """Each teammate's last known position (field frame): the held ones updated by this tick's
     packets that carry one (not the robot's own echo, finite, not older than the one held),
-    sorted by sender, and dropped once older than ``imm_mate_age_s``."""
+    sorted by sender, and dropped once older than ``imm_mate_age_s``. A packet's time is
+    ``min(sent_ns, now)``, as for the team ball (``filters.team``): one stamped in the future
+    (a sender's clock ahead, or a hostile log) would otherwise never expire and hold its
+    position against every later packet of that sender."""
     rx = tick.team_rx
-    oldest = tick.time_ns - cfg.imm_mate_age_s * 1e9
+    now = tick.time_ns
+    oldest = now - round(cfg.imm_mate_age_s * 1e9)
     if not rx:                                   # most ticks: only the expiry
         if not held or min(m[3] for m in held) >= oldest:
             return held
@@ -36,9 +40,10 @@ def held_mates(held: tuple[Mate, ...], tick: Tick, cfg: FilterConfig) -> tuple[M
     for p in rx:
         x, y = p.sender_x_mm, p.sender_y_mm
         if x is not None and y is not None and p.sender != tick.robot and math.isfinite(x) and math.isfinite(y):
+            sent = min(p.sent_ns, now)
             old = latest.get(p.sender)
-            if old is None or p.sent_ns >= old[3]:
-                latest[p.sender] = (p.sender, float(x), float(y), p.sent_ns)
+            if old is None or sent >= old[3]:
+                latest[p.sender] = (p.sender, float(x), float(y), sent)
     return tuple(sorted(m for m in latest.values() if m[3] >= oldest))
 
 

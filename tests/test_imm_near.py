@@ -68,8 +68,9 @@ def test_a_ball_is_at_a_mate_within_reach_of_its_position():
     mate = ((2, 1000.0 + reach - 1.0, 0.0, 0),)
     assert ball_at_a_mate((1000.0, 0.0), mate, POSE, IMM)
     assert not ball_at_a_mate((1000.0, 0.0), ((2, 1000.0 + reach + 1.0, 0.0, 0),), POSE, IMM)
-    # at the robot's own feet is not a case (its kicks have their own rate)
-    assert not ball_at_a_mate((reach - 100.0, 0.0), (), POSE, IMM)
+    # at the robot's own feet is not a case (its kicks have their own rate): a ball 100 mm ahead
+    # of the robot, its teammate 5 m away
+    assert not ball_at_a_mate((100.0, 0.0), ((2, 5000.0, 0.0, 0),), POSE, IMM)
     # the ball goes into the field frame through the robot's own pose
     turned = r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=math.pi / 2, cov=POSE.cov)
     assert ball_at_a_mate((1000.0, 0.0), ((2, 0.0, 1000.0, 0),), turned, IMM)
@@ -147,3 +148,16 @@ def test_without_positions_in_the_packets_nothing_changes():
         silent.append(e)
     assert plain == silent
     assert run(True) != plain
+
+
+def test_a_packet_stamped_in_the_future_does_not_hold_its_position_for_good():
+    """Its time is min(sent_ns, now), as for the team ball: it expires, and later packets of
+    the same sender replace it."""
+    ahead = Tick(robot=1, frame=0, time_ns=FRAME, vision=tick(0).vision, team_rx=(packet(2, 1500.0, 0.0, 2 ** 62),))
+    held = held_mates((), ahead, IMM)
+    assert held == ((2, 1500.0, 0.0, FRAME),)
+    later = Tick(robot=1, frame=6, time_ns=6 * FRAME, vision=tick(6).vision,
+                 team_rx=(packet(2, -3000.0, 2000.0, 6 * FRAME),))
+    assert held_mates(held, later, IMM) == ((2, -3000.0, 2000.0, 6 * FRAME),)
+    gone = Tick(robot=1, frame=99, time_ns=FRAME + round(IMM.imm_mate_age_s * 1e9) + 1, vision=tick(99).vision)
+    assert held_mates(held, gone, IMM) == ()

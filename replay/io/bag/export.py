@@ -330,9 +330,10 @@ class BagExport:
         ts = self.ts
         sender = self.poses.get(p.sender)
         heading = (sender.theta_rad % (2.0 * math.pi)) if sender is not None else 0.0
-        # the position the packet carries (where the sender was when it sent), else its last logged pose
-        px = p.sender_x_mm if p.sender_x_mm is not None else (sender.x_mm if sender else 0.0)
-        py = p.sender_y_mm if p.sender_y_mm is not None else (sender.y_mm if sender else 0.0)
+        # the position the packet carries (where the sender was when it sent), else its last logged
+        # pose, else NaN: not a place (0, 0 is the centre mark), and imported back as no position
+        px = p.sender_x_mm if p.sender_x_mm is not None else (sender.x_mm if sender else math.nan)
+        py = p.sender_y_mm if p.sender_y_mm is not None else (sender.y_mm if sender else math.nan)
         info = make_message(ts, "runswift_interfaces/msg/BehavioursRobotInfo", player_number=p.sender,
                             robot_pos_x=px, robot_pos_y=py,
                             heading=heading, ball_pos_x=p.ball_x_mm, ball_pos_y=p.ball_y_mm,
