@@ -107,7 +107,8 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     ``stopped_mm_s``) stops at ``imm_stopped_rate_per_s``, a rolling one only when something
     stops it (``imm_stop_rate_per_s``). This is the transition model the mode follows while
     the ball is unseen. The kick rate is the robot's own-kick rate while it kicks, the
-    near-kick rate while the ball is at a robot's feet (``_at_a_robot``), otherwise the plain one.
+    near-kick rate while the ball is at a teammate's feet (``filters.mates.ball_at_a_mate``),
+    otherwise the plain one.
 
     The chain is the exact solution of the two-state continuous-time chain with those rates
     (a: stop, b: kick): Pi(dt) = E + exp(-(a + b) dt) (I - E), E's rows the equilibrium
@@ -129,11 +130,11 @@ def _chain(dt: float, a: float, b: float) -> np.ndarray:
     return _ro(np.array([[pm + ps * e, ps * (1.0 - e)], [pm * (1.0 - e), ps + pm * e]]))
 
 
-def _combined(x: np.ndarray, mu) -> tuple[float, float]:
-    """The IMM's combined ball position (robot frame): sum_j mu_j x_j."""
+def _combined(xm, xs, mu) -> tuple[float, float]:
+    """The IMM's combined ball position (robot frame), sum_j mu_j x_j, from the moving and
+    the stationary model's states (arrays or lists): the chain's teammate test and the output."""
     a, b = mu
-    return (a * float(x[MOVING][0]) + b * float(x[STATIONARY][0]),
-            a * float(x[MOVING][1]) + b * float(x[STATIONARY][1]))
+    return a * float(xm[0]) + b * float(xs[0]), a * float(xm[1]) + b * float(xs[1])
 
 
 @lru_cache(maxsize=32)
@@ -311,7 +312,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            near = not own_kick and ball_at_a_mate(_combined(x, mu), mates, tick.pose, cfg)
+            near = not own_kick and ball_at_a_mate(_combined(x[MOVING], x[STATIONARY], mu), mates, tick.pose, cfg)
             xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick, near), inp, cfg)
             repairs += rep
             if finite:
@@ -390,7 +391,7 @@ def estimate(tick: Tick, st: ImmState, cfg: Optional[FilterConfig] = None) -> r.
     x, y, vx, vy, cov = chosen(st.mode, moving, stationary)
     if cfg is not None and cfg.imm_combined_position:        # the IMM's output: mixture of both models
         a, b = st.mu
-        x, y = a * xm[0] + b * xs[0], a * xm[1] + b * xs[1]
+        x, y = _combined(xm, xs, st.mu)
         d0x, d0y, d1x, d1y = xm[0] - x, xm[1] - y, xs[0] - x, xs[1] - y
         # C[i][k] = a (Pm[i][k] + d0[i] d0[k]) + b (Ps[i][k] + d1[i] d1[k]), symmetrised: (C + C^T) / 2
         off = 0.5 * ((a * (Pm[0][1] + d0x * d0y) + b * (Ps[0][1] + d1x * d1y))

@@ -91,19 +91,19 @@ def team_packet(tick: Tick, own: r.BallEstimate, state: Optional[TeamState],
                 cfg: FilterConfig) -> r.TeamPacket:
     """What this robot broadcasts: its field-frame ball and variance (``own_term``, so a ball
     not seen for a while goes out with the uncertainty it has), and where it is (its pose
-    estimate: a teammate's IMM knows from it when a ball is at this robot's feet), sent now. ``state`` is the
-    team state after this tick's ``team_step``."""
+    estimate: a teammate's IMM knows from it when a ball is at this robot's feet), sent now.
+    ``state`` is the team state after this tick's ``team_step``."""
     seen_ns = state.own_seen_ns if state is not None else None
     var = own_term(tick, own, seen_ns, cfg) if own.valid else cfg.team_invalid_var_mm2
     x, y = float(own.field_x_mm), float(own.field_y_mm)
     if not _usable(x, y, var, cfg):
         x, y, var = 0.0, 0.0, cfg.team_invalid_var_mm2
     pose = tick.pose
-    at = (float(pose.x_mm), float(pose.y_mm)) if pose is not None and math.isfinite(pose.x_mm) and \
-        math.isfinite(pose.y_mm) else (None, None)
+    known = pose is not None and math.isfinite(pose.x_mm) and math.isfinite(pose.y_mm)
     return r.TeamPacket(sender=tick.robot, ball_x_mm=x, ball_y_mm=y,
                         ball_var_mm2=float(max(var, cfg.team_min_var_mm2)), sent_ns=tick.time_ns,
-                        sender_x_mm=at[0], sender_y_mm=at[1])
+                        sender_x_mm=float(pose.x_mm) if known else None,
+                        sender_y_mm=float(pose.y_mm) if known else None)
 
 
 def team_step(state: Optional[TeamState], tick: Tick, own: r.BallEstimate,

@@ -37,17 +37,21 @@ def roundtrip(record: r.Record) -> tuple[r.Record, bytes]:
     return dec.decode(data), data
 
 
+def _background_or_inline(path, metadata) -> Union[LogWriter, BackgroundLogWriter]:
+    try:
+        return BackgroundLogWriter(path, metadata=metadata)
+    except BackgroundUnavailable:      # no second process to be had: in-process, the same log
+        return LogWriter(path, metadata=metadata)
+
+
 class Recorder:
     """``background=True`` writes the log in a second process (``replay.io.background``: the
     same bytes, the simulation and mcap's writer overlapping on two cores)."""
 
     def __init__(self, path: Union[str, Path], metadata: Optional[dict[str, str]] = None,
                  background: bool = False) -> None:
-        self.writer: Union[LogWriter, BackgroundLogWriter]
-        try:
-            self.writer = BackgroundLogWriter(path, metadata=metadata) if background else LogWriter(path, metadata=metadata)
-        except BackgroundUnavailable:  # no second process to be had: in-process, the same log
-            self.writer = LogWriter(path, metadata=metadata)
+        self.writer: Union[LogWriter, BackgroundLogWriter] = LogWriter(path, metadata=metadata) \
+            if not background else _background_or_inline(path, metadata)
         self.path = str(path)
         self._info: dict[int, r.RobotInfo] = {}
         self._game: Optional[r.GameState] = None

@@ -80,9 +80,9 @@ def test_a_ball_is_at_a_mate_within_reach_of_its_position():
     assert not ball_at_a_mate((1000.0, 0.0), mate, None, IMM)
     # the IMM asks with its combined position, weighted by the mode probabilities
     split = np.array([[1000.0, 0.0, 0.0, 0.0], [3000.0, 0.0, 0.0, 0.0]])
-    assert imm._combined(split, (0.9, 0.1)) == pytest.approx((1200.0, 0.0))
-    assert imm._combined(split, (0.1, 0.9)) == pytest.approx((2800.0, 0.0))
-    assert imm._combined(np.array([[0.0, 100.0, 0.0, 0.0], [0.0, 300.0, 0.0, 0.0]]), (0.5, 0.5)) == \
+    assert imm._combined(split[0], split[1], (0.9, 0.1)) == pytest.approx((1200.0, 0.0))
+    assert imm._combined(split[0], split[1], (0.1, 0.9)) == pytest.approx((2800.0, 0.0))
+    assert imm._combined([0.0, 100.0, 0.0, 0.0], [0.0, 300.0, 0.0, 0.0], (0.5, 0.5)) == \
         pytest.approx((0.0, 200.0))
     # the distance is in both axes, and the reach itself is out
     assert not ball_at_a_mate((1000.0, 0.0), ((2, 1000.0, reach + 1.0, 0),), POSE, IMM)
