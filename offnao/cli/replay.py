@@ -104,10 +104,10 @@ def run(args) -> int:
     _check_outputs(args)
     rp = replayer_from_args(args)
     annotated = None
-    if args.mcap:                       # imported only to write: mcap's writer is ~0.05 s of start-up
-        from replay.io.annotate import AnnotatedWriter
-        annotated = AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
-    try:
+    try:                                # a signal once the export is open still removes it
+        if args.mcap:                   # imported only to write: mcap's writer is ~0.05 s of start-up
+            from replay.io.annotate import AnnotatedWriter
+            annotated = AnnotatedWriter(args.mcap, replayed_from=args.log, replayed=rp.robots, source_log=rp.path)
         status, out, lines = _replay(args, rp, annotated)
     except BaseException:
         if annotated:

@@ -33,12 +33,16 @@ class LogWriter:
         self._atomic = AtomicPath(path) if self._own else None  # type: ignore[arg-type]
         self._stream: IO[bytes] = open(self._atomic.tmp, "wb") if self._atomic else path  # type: ignore[assignment]
         self.path = str(path) if self._own else getattr(path, "name", "<stream>")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression,
-                              **mcap_options)
-        self._writer.start(profile="", library=library)
-        meta = {"format_version": r.FORMAT_VERSION}
-        meta.update(metadata or {})
-        self._writer.add_metadata("offnao", meta)
+        try:    # from here on the temporary file exists: anything that stops the start removes it
+            self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression,
+                                  **mcap_options)
+            self._writer.start(profile="", library=library)
+            meta = {"format_version": r.FORMAT_VERSION}
+            meta.update(metadata or {})
+            self._writer.add_metadata("offnao", meta)
+        except BaseException:   # a bad option, or Ctrl-C just after the open (tests/test_exit_codes.py)
+            self._discard()
+            raise
         self._schema_ids: dict[tuple[str, str, bytes], int] = {}
         # one channel per (topic, schema): a second record type on a topic gets its own
         # channel, never the first type's schema
