@@ -42,7 +42,7 @@ import numpy as np
 
 from filters import aot, kernels, ukf
 from filters.config import FilterConfig
-from filters.mates import ball_at_a_mate, held_mates
+from filters.mates import ball_at_a_mate, ball_at_a_seen_robot, held_mates, held_sightings
 from filters.models import (
     TickInputs,
     chosen,
@@ -83,6 +83,8 @@ class ImmState(msgspec.Struct, frozen=True):
     unseen_s: float = 0.0                                 # seconds since a detection was used
     seen_speed_mm_s: float = 0.0                          # the moving model's speed after that detection
     mates: tuple[tuple[int, float, float, int], ...] = ()  # (sender, field x, y, sent_ns): each teammate's last position
+    sighted: tuple[tuple[float, float], ...] = ()         # the robots of the last robot detections (robot frame x, y)
+    sighted_ns: int = 0                                   # when they were received
     rejected: int = 0
     repairs: int = 0
     gated: int = 0
@@ -107,7 +109,8 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     ``stopped_mm_s``) stops at ``imm_stopped_rate_per_s``, a rolling one only when something
     stops it (``imm_stop_rate_per_s``). This is the transition model the mode follows while
     the ball is unseen. The kick rate is the robot's own-kick rate while it kicks, the
-    near-kick rate while the ball is at a teammate's feet (``filters.mates.ball_at_a_mate``),
+    near-kick rate while the ball is at a teammate's feet or at a robot the camera sees
+    (``filters.mates.ball_at_a_mate``, ``ball_at_a_seen_robot``),
     otherwise the plain one.
 
     The chain is the exact solution of the two-state continuous-time chain with those rates
@@ -302,6 +305,7 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
     replaced = prev.replaced or (prev.game is not None and game != prev.game and game != "playing")
     obs = inp.obs
     mates = held_mates(prev.mates, tick, cfg)
+    sighted, sighted_ns = held_sightings(prev.sighted, prev.sighted_ns, tick)
 
     if x is None:
         if obs is not None:
@@ -312,7 +316,11 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            near = not own_kick and ball_at_a_mate(_combined(x[MOVING], x[STATIONARY], mu), mates, tick.pose, cfg)
+            near = False
+            if not own_kick:
+                ball = _combined(x[MOVING], x[STATIONARY], mu)
+                near = (ball_at_a_mate(ball, mates, tick.pose, cfg)
+                        or ball_at_a_seen_robot(ball, sighted, now - sighted_ns, cfg))
             xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick, near), inp, cfg)
             repairs += rep
             if finite:
@@ -370,7 +378,8 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
                    _ro(x) if valid else None, _ro(P) if valid else None,
                    (float(mu[0]), float(mu[1])), mode, fss, outliers,
                    _ro(cand) if cand is not None else None, _ro(cand_P) if cand_P is not None else None,
-                   cand_dt, tentative, game, replaced, unseen_s, seen_speed, mates, rejected, repairs, gated)
+                   cand_dt, tentative, game, replaced, unseen_s, seen_speed, mates, sighted, sighted_ns,
+                   rejected, repairs, gated)
     return new, estimate(tick, new, cfg)
 
 

@@ -1,12 +1,14 @@
-"""Where the teammates are, for the IMM's transition model (ours; docs/filters.md, "Robots at
-the ball").
+"""Where the other robots are, for the IMM's transition model (ours; docs/filters.md, "Robots at
+the ball"): the teammates from their packets, and any robot the camera sees.
 
 A teammate's team packet carries its pose estimate (``TeamPacket.sender_x_mm``/``sender_y_mm``,
 as rUNSWift's robots broadcast ``robot_pos_x``/``robot_pos_y``). The IMM holds each teammate's
 last position (``held_mates``) and, while the ball is at one's feet (``ball_at_a_mate``), uses
 ``imm_near_kick_rate_per_s`` as the chain's kick rate: a ball at a robot's feet is the one
 about to be kicked or pushed. Positions are (sender, field x mm, field y mm, sent_ns) tuples,
-so that the IMM's state stays a plain, comparable record.
+so that the IMM's state stays a plain, comparable record. A robot the camera sees
+(``VisionRobots``, either team) counts while its detection is at most ``imm_seen_robot_age_s``
+old (``held_sightings``, ``ball_at_a_seen_robot``), in the robot frame it was seen in.
 """
 
 from __future__ import annotations
@@ -58,3 +60,28 @@ def ball_at_a_mate(ball: tuple[float, float], mates: tuple[Mate, ...], pose: Opt
     fx, fy = to_field(ball[0], ball[1], pose.x_mm, pose.y_mm, pose.theta_rad)
     reach = cfg.imm_near_reach_mm
     return any(math.hypot(mx - fx, my - fy) < reach for _, mx, my, _ in mates)
+
+
+
+Sighted = tuple[tuple[float, float], ...]
+
+
+def held_sightings(held: Sighted, held_ns: int, tick: Tick) -> tuple[Sighted, int]:
+    """The robots of the newest robot detections (robot frame x, y mm) and when they arrived:
+    this tick's newest message if it has one (an empty one clears them), else the held ones."""
+    if not tick.robots_rx:
+        return held, held_ns
+    last = tick.robots_rx[-1].robots
+    return tuple((s.distance_mm * math.cos(s.heading_rad), s.distance_mm * math.sin(s.heading_rad))
+                 for s in last), tick.time_ns
+
+
+def ball_at_a_seen_robot(ball: tuple[float, float], sighted: Sighted, age_ns: int, cfg: FilterConfig) -> bool:
+    """Whether the ball (robot frame) is within ``imm_near_reach_mm`` of a robot the camera saw,
+    while that detection is at most ``imm_seen_robot_age_s`` old (``age_ns``; not negative:
+    after the log's time went back, detections from its future are not used)."""
+    if not sighted or not 0 <= age_ns <= cfg.imm_seen_robot_age_s * 1e9:
+        return False
+    bx, by = ball
+    reach = cfg.imm_near_reach_mm
+    return any(math.hypot(x - bx, y - by) < reach for x, y in sighted)

@@ -75,6 +75,7 @@ class OurRobot:
         self.vision_on = vision_on
         cfg = sim.cfg
         self.rng = np.random.default_rng([sim.seed, 0, player])
+        self.robots_rng = np.random.default_rng([sim.seed, 0, player, 1])   # robot sightings' own stream
         self.head = Head(cfg.body)
         self.odom = Odometer(cfg.odometry)
         self.loc = Localisation(cfg.localisation, cfg.vision, sim.world.field, self.rng, perfect_localisation)
@@ -89,6 +90,7 @@ class OurRobot:
 
     def reseed(self, seed: int, trial: int) -> None:
         self.rng = np.random.default_rng([seed, trial, self.player])
+        self.robots_rng = np.random.default_rng([seed, trial, self.player, 1])
 
     # ---------------------------------------------------------------- one tick
     def tick(self, frame: int, t_ns: int, t: float):
@@ -104,6 +106,11 @@ class OurRobot:
                                  on_carpet=self._on_carpet)
         vision = r.VisionBall(frame=frame, seen=det.seen, distance_mm=det.distance_mm,
                               heading_rad=det.heading_rad, camera=det.camera)  # type: ignore[arg-type]
+        others = [b.to_robot(o.x, o.y) for uid, o in sim.world.robots.items() if uid != b.uid]
+        seen = self.vision.robots(self.robots_rng, others, stance=b.motion.stance, yaw=self.head.yaw,
+                                  pitch=self.head.pitch, yaw_rate=self.head.yaw_rate, cameras=cameras,
+                                  enabled=self.vision_on)
+        robots = r.VisionRobots(robots=[r.RobotSighting(distance_mm=d, heading_rad=h) for d, h in seen])
         px, py, pth, cov = self.loc.estimate(b.x, b.y, b.theta)
         tick = sim.recorder.robot_tick(
             self.player, frame, t_ns, info=self.info,
@@ -112,7 +119,7 @@ class OurRobot:
             head=r.HeadAngles(yaw_rad=float(self.head.yaw), pitch_rad=float(self.head.pitch)),
             pose=r.RobotPose(x_mm=px, y_mm=py, theta_rad=pth, cov=cov),
             motion=r.MotionState(stance=b.motion.stance),  # type: ignore[arg-type]
-            team_rx=sim.network.collect(self.player, t), vision=vision)
+            team_rx=sim.network.collect(self.player, t), robots=robots, vision=vision)
         self.pipeline_state, out = sim.pipeline_step(self.pipeline_state, tick, sim.pipeline_cfg)
         sim.recorder.outputs(self.player, t_ns, out)
         self.outputs, self.last_tick = out, tick

@@ -79,6 +79,12 @@ class VisionConfig:
     false_positive_rate: float = 0.003  # per frame
     stance_distance_bias: bool = False  # §6.1: kinematics calibrated only when standing
     occlusion: bool = True
+    # robot detections (ours: the 2011 report has none; rUNSWift's detector's range and rate
+    # are not in ../shared/ros2): a robot's feet in a camera's view (the ball's FOV and ground
+    # band) within this range, seen with this probability, with the ball's distance and
+    # heading noise; no occlusion, no false positives
+    robot_max_range_mm: float = 4000.0
+    robot_p_detect: float = 0.9
 
 
 @dataclass(frozen=True)

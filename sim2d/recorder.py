@@ -2,10 +2,11 @@
 
 Per robot per camera frame, all at the frame's log time, in this order (docs/sim2d.md):
 ``/robot/N/info`` (at the start and on change), ``/robot/N/odometry``, ``/head``, ``/pose``,
-``/motion``, every ``/robot/N/team/rx`` packet collected since the robot's previous tick, and
-``/robot/N/vision/ball`` last. ``/game`` is written before the robots' inputs at the start and
-when it changes. The Tick fed to the pipeline is built from the *decoded* records (each record
-is JSON-encoded once, the bytes are written and decoded again), so replay sees bit for bit
+``/motion``, every ``/robot/N/team/rx`` packet collected since the robot's previous tick,
+``/robot/N/vision/robots`` (the frame's robot detections, every frame), and ``/robot/N/vision/ball`` last.
+``/game`` is written before the robots' inputs at the start and when it changes. The Tick fed
+to the pipeline is built from the *decoded* records (each record is JSON-encoded once, the
+bytes are written and decoded again), so replay sees bit for bit
 what the online pipeline saw. Outputs follow at the same log time, truth after them.
 """
 
@@ -73,7 +74,7 @@ class Recorder:
     def robot_tick(self, robot: int, frame: int, t_ns: int, *, info: r.RobotInfo,
                    odometry: r.Odometry, head: r.HeadAngles, pose: r.RobotPose,
                    motion: r.MotionState, team_rx: list[r.TeamPacket],
-                   vision: r.VisionBall) -> Tick:
+                   robots: r.VisionRobots, vision: r.VisionBall) -> Tick:
         w = self.write
         if self._info.get(robot) != info:
             self._info[robot] = w(tp.robot_topic(robot, "info"), info, t_ns)  # type: ignore[assignment]
@@ -82,9 +83,11 @@ class Recorder:
         ps = w(tp.robot_topic(robot, "pose"), pose, t_ns)
         mo = w(tp.robot_topic(robot, "motion"), motion, t_ns)
         rx = tuple(w(tp.robot_topic(robot, "team/rx"), p, t_ns) for p in team_rx)
+        ro = (w(tp.robot_topic(robot, "vision/robots"), robots, t_ns),)
         vi = w(tp.robot_topic(robot, "vision/ball"), vision, t_ns)
         return Tick(robot=robot, frame=frame, time_ns=t_ns, vision=vi, odometry=od, head=hd,
-                    pose=ps, motion=mo, info=self._info[robot], game=self.game, team_rx=rx)  # type: ignore[arg-type]
+                    pose=ps, motion=mo, info=self._info[robot], game=self.game, team_rx=rx,  # type: ignore[arg-type]
+                    robots_rx=ro)
 
     def outputs(self, robot: int, t_ns: int, outputs) -> None:
         """Write the pipeline's outputs exactly as produced."""

@@ -12,6 +12,10 @@ only on the carpet (``on_carpet``): the 2011 vision searched for the ball below 
 so nothing behind the walls (a goalie facing its own goal) is reported as a ball.
 ``stance_distance_bias`` scales the measured distance as if the kinematics assumed the
 standing camera height (§6.1), by ``1 + 0.3 (h_stand / h - 1)``.
+
+Robot detections (ours, ``Vision.robots``): every other robot whose feet are in a camera's
+view as a ball there would be, within ``robot_max_range_mm``, is seen with probability
+``robot_p_detect``, with the ball's distance and heading noise.
 """
 
 from __future__ import annotations
@@ -109,6 +113,30 @@ class Vision:
             if on_carpet is None or on_carpet(fd * math.cos(fh), fd * math.sin(fh)):
                 return Detection(True, fd, fh, fcam, True)
         return Detection(False)
+
+    def robots(self, rng: np.random.Generator, rel: list[tuple[float, float]], *, stance: str,
+               yaw: float, pitch: float, yaw_rate: float, cameras: tuple[str, ...],
+               enabled: bool = True) -> list[tuple[float, float]]:
+        """One frame's robot sightings (distance mm, heading rad) of the robots at ``rel``
+        (robot frame). Draws three variates per robot, seen or not."""
+        c = self.cfg
+        n = len(rel)
+        u = rng.random(n)
+        noise = rng.standard_normal((n, 2))
+        if not enabled:
+            return []
+        out = []
+        sh = c.sigma_h_rad + c.blur_rad_per_rad_s * abs(yaw_rate)
+        for k, (x, y) in enumerate(rel):
+            d = math.hypot(x, y)
+            if d > c.robot_max_range_mm or u[k] >= c.robot_p_detect:
+                continue
+            b = math.atan2(y, x)
+            if self.visible_camera(stance, yaw, pitch, d, b, cameras) is None:
+                continue
+            sd = c.sigma_d_rel * d + c.sigma_d_abs_mm
+            out.append((max(1.0, d + sd * float(noise[k, 0])), wrap(b + sh * float(noise[k, 1]))))
+        return out
 
 
 class Odometer:

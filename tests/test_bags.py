@@ -458,6 +458,30 @@ def test_team_packets_own_echo_and_variance(tmp_path):
     assert rep.robots[0].own_echoes == 2 and rep.robots[0].team_packets == 3
 
 
+def obstacles(stamp_ns, *spans):
+    """A VisionObstacles message; each span (left x, y, right x, y) in metres, robot frame."""
+    pt = T["geometry_msgs/msg/Point"]
+    px = T["vision_msgs/msg/Point2D"](x=0.0, y=0.0)
+    feats = [T["runswift_interfaces/msg/VisionObstacleFeature"](
+        leftmost_coordinates=pt(x=lx, y=ly, z=0.0), rightmost_coordinates=pt(x=rx, y=ry, z=0.0),
+        leftmost_pixel_coordinates=px, rightmost_pixel_coordinates=px) for lx, ly, rx, ry in spans]
+    return T["runswift_interfaces/msg/VisionObstacles"](header=_header(stamp_ns, BOTTOM), obstacles=feats)
+
+
+def test_obstacles_are_robots_seen_at_the_middle_of_their_base(tmp_path):
+    """/vision/VObstacles: each obstacle at the middle of its leftmost and rightmost ground
+    points, metres to mm, as distance and heading; one with a NaN point is dropped and counted."""
+    msgs = odo_span(T0, T0 + SEC) + [
+        ("/vision/VObstacles", T0 + 100_000_000, obstacles(T0, (1.0, 0.2, 1.0, -0.2), (0.5, 1.5, 0.3, 1.1))),
+        ("/vision/VObstacles", T0 + 200_000_000, obstacles(T0, (math.nan, 0.0, 1.0, 0.0), (-2.0, 0.0, -2.0, 0.0)))]
+    rep, log = import_one(tmp_path, msgs)
+    (t1, a), (t2, b) = log["/robot/1/vision/robots"]
+    assert (t1, t2) == (T0 + 100_000_000, T0 + 200_000_000)
+    got = [x for s in a["robots"] + b["robots"] for x in (s["distance_mm"], s["heading_rad"])]
+    assert got == pytest.approx([1000.0, 0.0, math.hypot(400.0, 1300.0), math.atan2(1300.0, 400.0), 2000.0, math.pi])
+    assert rep.robots[0].robot_detections == 3 and rep.robots[0].robots_dropped == 1
+
+
 def test_penalties_and_goalkeeper_role(tmp_path):
     """The GameController's packet: the robot's own penalty (players[player - 1]) as a
     PenaltyState on change, its role from the team's goalkeeper number, the game state."""

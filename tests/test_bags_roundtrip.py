@@ -343,6 +343,9 @@ def write_handmade(path: Path) -> Path:
                     w.write(tp.robot_topic(2, "team/rx"), r.TeamPacket(sender=4, ball_x_mm=250.5, ball_y_mm=-30.0,
                                                                        ball_var_mm2=(100.0 if k == 5 else 1000.0) ** 2,
                                                                        sent_ns=t - 80_000_000), t)
+                if n == 2 and k % 3 == 0:     # robots seen: one, then none, then two
+                    w.write(tp.robot_topic(2, "vision/robots"), r.VisionRobots(robots=[
+                        r.RobotSighting(distance_mm=800.0 + k, heading_rad=-0.25 * j) for j in range(k % 9 // 3)]), t)
                 seen = k % 2 == 0
                 w.write(tp.robot_topic(n, "vision/ball"), r.VisionBall(
                     frame=k, seen=seen, distance_mm=1000.0 + k if seen else None, heading_rad=0.5 if seen else None,
@@ -393,6 +396,15 @@ def test_a_bag_is_what_a_runswift_robot_records(tmp_path, storage):
                                                                               (1000 + k) * math.sin(0.5)), abs=1e-9)
         assert (f.confidence_score, f.pixel_radius, f.ball_pixel_coordinates.x, f.ball_pixel_coordinates.y) == \
             (255, 13, 320.25, 240.5)
+
+    ob = bag["/vision/VObstacles"]          # every message, an empty one too; ground points in metres
+    assert [t for t, _ in ob] == t_of[::3]
+    for (_, m), k in zip(ob, range(0, 41, 3)):
+        assert len(m.obstacles) == k % 9 // 3
+        for j, o in enumerate(m.obstacles):
+            want = ((800.0 + k) / 1000.0 * math.cos(-0.25 * j), (800.0 + k) / 1000.0 * math.sin(-0.25 * j))
+            for p in (o.leftmost_coordinates, o.rightmost_coordinates):
+                assert (p.x, p.y) == pytest.approx(want, abs=1e-12)
 
     odo = bag["/motion_odometry"]
     assert [t for t, _ in odo] == t_of
@@ -465,6 +477,12 @@ def test_a_handmade_log_comes_back_with_its_roles_penalties_and_game(tmp_path):
     assert [(t // FRAME_NS, m.action_type) for t, m in back["/robot/4/their/motion"]] == [(0, "sit"), (20, "ukemi_back")]
     tb = back["/robot/2/their/ball"]
     assert len(tb) == 41 and (tb[0][1].x_mm, tb[0][1].y_mm, tb[0][1].confidence) == (1234.0, -56.0, 125.0)
+    seen = back["/robot/2/vision/robots"]          # the robots seen, at their frames, in mm again
+    assert [t for t, _ in seen] == [k * FRAME_NS for k in range(0, 41, 3)]
+    for (_, v), k in zip(seen, range(0, 41, 3)):
+        got = [x for s in v.robots for x in (s.distance_mm, s.heading_rad)]
+        assert got == pytest.approx([x for j in range(k % 9 // 3) for x in (800.0 + k, -0.25 * j)], abs=1e-9)
+    assert "/robot/4/vision/robots" not in back
     ticks = [t for t, _ in back["/robot/2/vision/ball"]]
     assert len(ticks) == 41 and all(abs(t - k * FRAME_NS) <= TICK_TOL_NS for k, t in enumerate(ticks))
 

@@ -29,6 +29,7 @@ def _replay_mismatches(path, cfg):
     """Rebuild ticks by sample-and-hold (rule 3) and compare recomputed outputs."""
     held: dict = {}
     rx: dict = {}
+    sighted: dict = {}
     states: dict = {}
     pending: dict = {}
     game = None
@@ -44,12 +45,14 @@ def _replay_mismatches(path, cfg):
         n, suf = info.robot, info.suffix
         if suf == "team/rx":
             rx.setdefault(n, []).append(msg.record)
+        elif suf == "vision/robots":
+            sighted.setdefault(n, []).append(msg.record)
         elif suf == "vision/ball":
             h = held.get(n, {})
             tick = Tick(robot=n, frame=msg.record.frame, time_ns=msg.log_time_ns, vision=msg.record,
                         odometry=h.get("odometry"), head=h.get("head"), pose=h.get("pose"),
                         motion=h.get("motion"), info=h.get("info"), game=game,
-                        team_rx=tuple(rx.pop(n, [])))
+                        team_rx=tuple(rx.pop(n, [])), robots_rx=tuple(sighted.pop(n, [])))
             states[n], pending[n] = step(states.get(n), tick, cfg)
         elif suf in ("ball", "team_ball", "behaviour"):
             out = pending[n]

@@ -60,6 +60,21 @@ class VisionBall(Record, frozen=True):
     pixel_radius: Optional[float] = None
 
 
+class RobotSighting(Record, frozen=True):
+    """One robot seen in a camera frame (either team: the detector does not tell), where its
+    feet meet the ground, robot frame."""
+
+    distance_mm: float
+    heading_rad: float
+
+
+class VisionRobots(Record, frozen=True):
+    """One camera image's robot detections (ours; rUNSWift publishes ``VisionObstacles``),
+    ``robots`` empty when the image showed none. The log time is the image's capture time."""
+
+    robots: list[RobotSighting] = []
+
+
 class Odometry(Record, frozen=True):
     """Cumulative odometry since the robot started (robot frame integrals)."""
 
@@ -263,7 +278,7 @@ class GoalieDecision(Record, frozen=True):
 
 INPUT_TYPES: tuple[type[Record], ...] = (
     VisionBall, Odometry, HeadAngles, RobotPose, MotionState, TeamPacket, RobotInfo, GameState,
-    PenaltyState, CameraImage,
+    PenaltyState, CameraImage, VisionRobots,
 )
 TRUTH_TYPES: tuple[type[Record], ...] = (TruthBall, TruthRobot)
 THEIR_TYPES: tuple[type[Record], ...] = (TheirBall, TheirMotion)

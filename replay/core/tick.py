@@ -27,6 +27,7 @@ class Tick(msgspec.Struct, frozen=True, kw_only=True):
     game: Optional[r.GameState] = None
     penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()  # packets received since the previous tick
+    robots_rx: tuple[r.VisionRobots, ...] = ()  # robot detections received since the previous tick
 
     @property
     def role(self) -> Optional[str]:

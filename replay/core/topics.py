@@ -11,6 +11,7 @@ from replay.core import records as r
 # per-robot suffix -> record type; N in /robot/N/<suffix> is the player number
 ROBOT_TOPICS: dict[str, type[r.Record]] = {
     "vision/ball": r.VisionBall,
+    "vision/robots": r.VisionRobots,
     "odometry": r.Odometry,
     "head": r.HeadAngles,
     "pose": r.RobotPose,
@@ -26,7 +27,8 @@ ROBOT_TOPICS: dict[str, type[r.Record]] = {
     "team_ball": r.TeamBall,
     "behaviour": r.GoalieDecision,
 }
-INPUT_SUFFIXES = ("vision/ball", "odometry", "head", "pose", "motion", "team/rx", "info", "penalty")
+INPUT_SUFFIXES = ("vision/ball", "odometry", "head", "pose", "motion", "team/rx", "info", "penalty",
+                  "vision/robots")
 IMAGE_SUFFIXES = ("camera/top", "camera/bottom")
 THEIR_SUFFIXES = ("their/ball", "their/motion")   # the robot's own software's outputs, kept to compare
 OUTPUT_SUFFIXES = ("ball", "team_ball", "behaviour")

@@ -2,7 +2,8 @@
 
 The rule (docs/log-format.md): a robot's tick is defined by its ``/robot/N/vision/ball``
 message; its inputs are that robot's latest message of each input topic whose log time is
-at or before the vision message's, and the team packets received since its previous tick.
+at or before the vision message's, and the team packets (and robot detections) received
+since its previous tick.
 Messages are grouped by log time; within a group every input is applied before any tick is
 built, so an input written after the vision message at the same log time still counts.
 """
@@ -18,6 +19,10 @@ from replay.core.tick import Tick
 
 MAX_HELD_PACKETS = 64  # received packets held for one robot between its ticks (newest kept)
 MAX_HELD_IMAGES = 8    # camera images held for one robot between its ticks (newest kept)
+MAX_HELD_SIGHTINGS = 8  # robot-detection messages held for one robot between its ticks (newest kept)
+# what a robot receives between its ticks, buffered until its next tick: Held field, bound
+_BUFFERED = {r.TeamPacket: ("team_rx", MAX_HELD_PACKETS), r.CameraImage: ("images", MAX_HELD_IMAGES),
+             r.VisionRobots: ("robots_rx", MAX_HELD_SIGHTINGS)}
 
 _HELD = {
     "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
@@ -35,6 +40,7 @@ class Held(msgspec.Struct, frozen=True):
     info: Optional[r.RobotInfo] = None
     penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()
+    robots_rx: tuple[r.VisionRobots, ...] = ()        # robot detections since the robot's previous tick
     images: tuple[r.CameraImage, ...] = ()            # received since the robot's previous tick
     their_ball: Optional[r.TheirBall] = None          # the robot's own software's outputs
     their_motion: Optional[r.TheirMotion] = None
@@ -74,20 +80,20 @@ class HeldWorld(msgspec.Struct, frozen=True):
                         truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
                         truth_robots[robot] = record
                     continue
-                if robot is None or not isinstance(record, (r.TeamPacket, r.CameraImage)):
+                if robot is None or type(record) not in _BUFFERED:
                     continue
             fields = changed.get(robot)
             if fields is None:
                 fields = changed[robot] = {}
             if name is not None:
                 fields[name] = record
-            elif isinstance(record, r.TeamPacket):
-                held_rx = fields.get("team_rx", self.robots.get(robot, Held()).team_rx)
-                # a robot that never ticks must not accumulate packets without bound
-                fields["team_rx"] = (held_rx + (record,))[-MAX_HELD_PACKETS:]
             else:
-                held_im = fields.get("images", self.robots.get(robot, Held()).images)
-                fields["images"] = (held_im + (record,))[-MAX_HELD_IMAGES:]
+                buf, bound = _BUFFERED[type(record)]
+                held_buf = fields.get(buf)
+                if held_buf is None:
+                    held_buf = getattr(self.robots.get(robot, Held()), buf)
+                # a robot that never ticks must not accumulate them without bound
+                fields[buf] = (held_buf + (record,))[-bound:]
         robots = self.robots
         if changed:
             robots = dict(self.robots)
@@ -102,8 +108,9 @@ class HeldWorld(msgspec.Struct, frozen=True):
         held = self.robots.get(robot, Held())
         tick = Tick(robot=robot, frame=vision.frame, time_ns=time_ns, vision=vision,
                     odometry=held.odometry, head=held.head, pose=held.pose, motion=held.motion,
-                    info=held.info, game=self.game, penalty=held.penalty, team_rx=held.team_rx)
-        if held.team_rx or held.images:
-            cleared = msgspec.structs.replace(held, team_rx=(), images=())
+                    info=held.info, game=self.game, penalty=held.penalty, team_rx=held.team_rx,
+                    robots_rx=held.robots_rx)
+        if held.team_rx or held.images or held.robots_rx:
+            cleared = msgspec.structs.replace(held, team_rx=(), images=(), robots_rx=())
             return msgspec.structs.replace(self, robots={**self.robots, robot: cleared}), tick, held
         return self, tick, held

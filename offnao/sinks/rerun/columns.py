@@ -56,6 +56,8 @@ class RobotColumns:
     ints: list = field(default_factory=list)    # (frame, time_ns) per tick
     text: list = field(default_factory=list)    # a tuple in _TEXT's order per tick
     images: list = field(default_factory=list)  # (frame, time_ns, camera, jpeg bytes) received by each tick
+    sighted: list = field(default_factory=list)  # robots the camera saw, at each tick (its newest detections)
+    sightings: list = field(default_factory=list)  # their (distance, heading), flat, in tick order
     seen_ns: Optional[int] = None               # when the estimate last saw the ball (kept by clear())
 
     def __len__(self) -> int:
@@ -111,6 +113,12 @@ class RobotColumns:
             *((ld.state, ld.action, ld.reason) if ld is not None else _NO_LOGGED),
             v.camera if seen else None,
         ))
+        if tick.robots_rx and tick.robots_rx[-1].robots:        # the newest robot detections since the last tick
+            seen_now = tick.robots_rx[-1].robots
+            self.sighted.append(len(seen_now))
+            self.sightings += [v for s in seen_now for v in (s.distance_mm, s.heading_rad)]
+        else:
+            self.sighted.append(0)
         for im in getattr(res, "images", ()):
             if im.encoding == "jpeg":
                 self.images.append((int(tick.frame), t_ns, im.camera, im.data))
@@ -120,6 +128,8 @@ class RobotColumns:
         self.ints.clear()
         self.text.clear()
         self.images.clear()
+        self.sighted.clear()
+        self.sightings.clear()
 
     def arrays(self) -> "RobotArrays":
         n = len(self.text)
@@ -142,6 +152,9 @@ class RobotColumns:
         vis = c("vision", 2)
         seen = flag("seen")
         vis_rel = draw.polar_to_robot(np.where(seen, vis[:, 0], 0.0), np.where(seen, vis[:, 1], 0.0))
+        sighted = np.array(self.sighted, dtype=np.int64)
+        polar = np.array(self.sightings, dtype=np.float64).reshape(-1, 2)
+        at = np.repeat(np.arange(n), sighted)
         return RobotArrays(
             robot=self.robot, role=self.role,
             frame=ints[:, 0].copy(), time_ns=ints[:, 1].copy(),
@@ -176,6 +189,8 @@ class RobotColumns:
             logged_action=txt["logged_action"], logged_reason=txt["logged_reason"],
             differs=flag("differs"),
             logged_field=draw.robot_to_field(pose, c("logged_ball", 2)),
+            sighted=sighted,
+            sightings_field=draw.robot_to_field(pose[at], draw.polar_to_robot(polar[:, 0], polar[:, 1])),
         )
 
 
@@ -226,6 +241,8 @@ class RobotArrays:
     logged_reason: list
     differs: np.ndarray               # (N,) the logged decision differs from the recomputed one
     logged_field: np.ndarray          # (N, 2) the logged ball estimate, field frame (nan: none)
+    sighted: np.ndarray               # (N,) robots the camera saw (the tick's newest detections)
+    sightings_field: np.ndarray       # (sum(sighted), 2) where, field frame, in tick order
 
     def __len__(self) -> int:
         return len(self.frame)

@@ -1,6 +1,6 @@
 """The per-robot entities of the Rerun sink, built in bulk from `RobotArrays`.
 
-field/robots/N/...  pose (+heading, cov), vision, ball/moving (+cov, velocity),
+field/robots/N/...  pose (+heading, cov), vision, robots_seen, ball/moving (+cov, velocity),
                     ball/stationary (+cov), team_ball (+var), goalie/... (goalie only)
 plots/robots/N/...  w/value, w/threshold, distance/*, speed/*, variance/*
 states/robots/N/... mode, stance, state, action   (StateChange lanes)
@@ -71,6 +71,7 @@ def _send_robot(sink, a: RobotArrays) -> None:
                                                        show_labels=True, draw_order=5))
         static(f"{base}/pose/heading", rr.Arrows2D.from_fields(colors=_u32(colour), radii=20.0, draw_order=5))
         static(f"{base}/vision", rr.Points2D.from_fields(colors=_u32(draw.VISION), radii=-3.0, draw_order=6))
+        static(f"{base}/robots_seen", rr.Points2D.from_fields(colors=_u32(draw.SIGHTED), radii=-4.0, draw_order=6))
         static(f"{base}/team_ball", rr.Points2D.from_fields(colors=_u32(draw.TEAM), radii=-5.0, draw_order=7))
 
     # --- pose, heading, covariance
@@ -84,6 +85,11 @@ def _send_robot(sink, a: RobotArrays) -> None:
 
     # --- raw vision (robot-relative polar -> field through the pose)
     send(f"{base}/vision", fr, t, rr.Points2D.columns(positions=a.vision_field[a.seen]).partition(i32(a.seen)))
+
+    # --- the robots its camera saw (polar -> field through the pose; none at a tick: cleared)
+    if a.sighted.any():
+        send(f"{base}/robots_seen", fr, t, rr.Points2D.columns(positions=a.sightings_field).partition(
+            a.sighted.astype(np.int32)))
 
     # --- both ball modes, the chosen one highlighted
     ok = a.ball_valid

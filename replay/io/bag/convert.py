@@ -112,6 +112,8 @@ class ImportStats:
     images_skipped: int = 0              # an encoding offnao cannot convert
     team_packets: int = 0
     own_echoes: int = 0
+    robot_detections: int = 0            # robots in the obstacle messages, kept
+    robots_dropped: int = 0              # obstacles without finite ground points
     notes: list[str] = field(default_factory=list)
 
 
@@ -305,10 +307,27 @@ class RobotBag:
             rec = self._their_ball(m)
             if rec is not None:
                 yield t, "their/ball", rec
+        elif name == "robots":
+            yield t, "vision/robots", self._robots(m)
         elif name.startswith("images."):
             rec = self._image(name.split(".", 1)[1], m)
             if rec is not None:
                 yield t, f"camera/{rec.camera}", rec
+
+    def _robots(self, m: Any) -> r.VisionRobots:
+        """Each obstacle at the middle of its leftmost and rightmost ground points (robot frame,
+        scaled to mm); one without finite points is dropped and counted."""
+        k, out = self.p.robots.scale_to_mm, []
+        for o in m.obstacles:
+            a, b = o.leftmost_coordinates, o.rightmost_coordinates
+            x, y = 0.5 * k * (float(a.x) + float(b.x)), 0.5 * k * (float(a.y) + float(b.y))
+            d = math.hypot(x, y)
+            if not (finite(x, y, d) and d > 0.0):
+                self.stats.robots_dropped += 1
+                continue
+            out.append(r.RobotSighting(distance_mm=d, heading_rad=math.atan2(y, x)))
+        self.stats.robot_detections += len(out)
+        return r.VisionRobots(robots=out)
 
     def _odometry(self, m: Any) -> Optional[r.Odometry]:
         out = self._odo.add(float(m.forward), float(m.left), float(m.turn))

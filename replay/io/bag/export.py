@@ -74,6 +74,7 @@ DEFAULT_TYPES = {
     "robot_info": "runswift_interfaces/msg/CommsRobotPlayerInfo",
     "motion": "runswift_interfaces/msg/MotionCommand",
     "their_ball": "runswift_interfaces/msg/SeBallsAbsolute",
+    "robots": "runswift_interfaces/msg/VisionObstacles",
 }
 _STATE_CODE = {v: k for k, v in STATES.items()}
 _PHASE_CODE = {v: k for k, v in PHASES.items()}
@@ -274,6 +275,8 @@ class BagExport:
                 self._pose(bag, t, rec)
             elif suffix == "team/rx":
                 self._team(bag, t, rec)
+            elif suffix == "vision/robots":
+                self._robots(bag, t, rec)
             elif suffix == "motion" and not bag.has_their_motion:
                 goalie = self._goalkeeper(self._team_of(bag.player)) == bag.player
                 a = self.commands[goalie].get(rec.stance)
@@ -304,6 +307,22 @@ class BagExport:
         frame_id = self.inverse_cameras.get(v.camera or "top", next(iter(self.inverse_cameras.values()), ""))
         bag.write("vision_ball", t, make_message(ts, bag.msgtype("vision_ball"), header=header_message(ts, t, frame_id),
                                                  ball_features=[feature]))
+
+    def _robots(self, bag: _Bag, t: int, v: r.VisionRobots) -> None:
+        """Each robot as an obstacle whose leftmost and rightmost ground points are both where it
+        was seen (offnao keeps no width), in the profile's unit; written for every frame, empty
+        when none was seen (rUNSWift publishes only non-empty ones), so a replay of the bag
+        knows when the view held no robot."""
+        ts, k = self.ts, 1.0 / self.p.robots.scale_to_mm
+        feats = []
+        for s in v.robots:
+            pt = make_message(ts, "geometry_msgs/msg/Point", x=k * s.distance_mm * math.cos(s.heading_rad),
+                              y=k * s.distance_mm * math.sin(s.heading_rad), z=0.0)
+            feats.append(make_message(ts, "runswift_interfaces/msg/VisionObstacleFeature", leftmost_coordinates=pt,
+                                      rightmost_coordinates=pt))
+        frame_id = next(iter(self.inverse_cameras.values()), "")
+        bag.write("robots", t, make_message(ts, bag.msgtype("robots"), header=header_message(ts, t, frame_id),
+                                            obstacles=feats))
 
     def _joints(self, bag: _Bag, t: int, h: r.HeadAngles) -> None:
         j, typ = self.p.joints, bag.msgtype("joints")

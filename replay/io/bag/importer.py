@@ -46,7 +46,9 @@ class ImportReport:
             out.append(f"robot {s.player}: {s.ticks} ticks ({s.ball_ticks} with a ball, {s.synthetic_ticks} "
                        f"synthesised), {s.detections_dropped} detections below the confidence threshold, "
                        f"odometry {s.odometry_distance_mm / 1000:.2f} m walked and {s.odometry_turn_rad:.2f} rad "
-                       f"turned ({s.odometry_resets} resets), {s.team_packets} team packets, {s.images} images")
+                       f"turned ({s.odometry_resets} resets), {s.team_packets} team packets, {s.images} images"
+                       + (f", {s.robot_detections} robots seen" if s.robot_detections else "")
+                       + (f" ({s.robots_dropped} without a finite position, dropped)" if s.robots_dropped else ""))
         return out
 
 

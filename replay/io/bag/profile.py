@@ -37,6 +37,7 @@ class Topics(_Table, frozen=True):
     robot_info: Optional[str] = None
     motion: Optional[str] = None
     their_ball: Optional[str] = None
+    robots: Optional[str] = None         # robot (obstacle) detections
     images: dict[str, str] = {}          # camera ("top"/"bottom") -> topic
 
 
@@ -50,6 +51,7 @@ class Types(_Table, frozen=True):
     robot_info: Optional[str] = None
     motion: Optional[str] = None
     their_ball: Optional[str] = None
+    robots: Optional[str] = None
     images: Optional[str] = None
 
 
@@ -59,6 +61,10 @@ class Vision(_Table, frozen=True):
     cameras: dict[str, Literal["top", "bottom"]] = {}   # header.frame_id -> camera
     fps_per_camera: float = 15.0
     stamps: Literal["received", "header"] = "received"
+
+
+class Robots(_Table, frozen=True):
+    scale_to_mm: float = 1.0             # the obstacles' ground points' unit
 
 
 class Joints(_Table, frozen=True):
@@ -96,6 +102,7 @@ class Profile(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     types: Types = Types()
     vision: Vision = Vision()
     joints: Joints = Joints()
+    robots: Robots = Robots()
     pose: Pose = Pose()
     odometry: Odometry = Odometry()
     team: Team = Team()
