@@ -103,10 +103,11 @@ class FilterConfig:
     imm_near_reach_mm: float = param(300.0, ge=0.0, le=5000.0, cite="(ours) how close to a robot's centre the "
                                      "ball counts as at its feet (a Nao's feet reach ~200 mm ahead)")
     imm_seen_robot_age_s: float = param(0.2, ge=0.0, le=10.0, cite="(ours) a robot the camera saw "
-                                        "(VisionRobots) counts for imm_near_kick_rate_per_s until its detection "
-                                        "is this old (6 frames at 30 Hz; held in the robot frame it was seen "
-                                        "in): robots beside the ball are mostly opponents, which send no "
-                                        "packets (docs/filters.md, 'Robots at the ball')")
+                                        "(VisionRobots) counts for imm_near_kick_rate_per_s while its detection "
+                                        "is younger than this (6 frames at 30 Hz; held in the robot frame it was "
+                                        "seen in; 0 switches the rule off): robots beside the ball are mostly "
+                                        "opponents, which send no packets (docs/filters.md, 'Robots the camera "
+                                        "sees')")
     imm_mate_age_s: float = param(1.0, gt=0.0, le=60.0, cite="(ours) a teammate's position is used until its "
                                   "packet is this old (5 packets at the simulator's 5 Hz)")
     imm_kick_sd_mm_s: float = param(1500.0, gt=0.0, le=20000.0, cite="(ours) the stationary model's velocity "

@@ -67,20 +67,27 @@ Sighted = tuple[tuple[float, float], ...]
 
 
 def held_sightings(held: Sighted, held_ns: int, tick: Tick) -> tuple[Sighted, int]:
-    """The robots of the newest robot detections (robot frame x, y mm) and when they arrived:
-    this tick's newest message if it has one (an empty one clears them), else the held ones."""
+    """The robots of the newest robot detections (robot frame x, y mm) and their capture time:
+    this tick's newest message if it has one (an empty one clears them; a sighting that is not
+    finite is left out), else the held ones. The time is at most the tick's: a message can not
+    be fresher than the tick that holds it."""
     if not tick.robots_rx:
         return held, held_ns
-    last = tick.robots_rx[-1].robots
-    return tuple((s.distance_mm * math.cos(s.heading_rad), s.distance_mm * math.sin(s.heading_rad))
-                 for s in last), tick.time_ns
+    t_ns, last = tick.robots_rx[-1]
+    pts = []
+    for s in last.robots:
+        d, h = s.distance_mm, s.heading_rad
+        if math.isfinite(d) and math.isfinite(h):
+            pts.append((d * math.cos(h), d * math.sin(h)))
+    return tuple(pts), min(t_ns, tick.time_ns)
 
 
 def ball_at_a_seen_robot(ball: tuple[float, float], sighted: Sighted, age_ns: int, cfg: FilterConfig) -> bool:
     """Whether the ball (robot frame) is within ``imm_near_reach_mm`` of a robot the camera saw,
-    while that detection is at most ``imm_seen_robot_age_s`` old (``age_ns``; not negative:
-    after the log's time went back, detections from its future are not used)."""
-    if not sighted or not 0 <= age_ns <= cfg.imm_seen_robot_age_s * 1e9:
+    while that detection is younger than ``imm_seen_robot_age_s`` (``age_ns``; 0 s switches the
+    rule off; not negative: after the log's time went back, detections from its future are not
+    used)."""
+    if not sighted or not 0 <= age_ns < cfg.imm_seen_robot_age_s * 1e9:
         return False
     bx, by = ball
     reach = cfg.imm_near_reach_mm

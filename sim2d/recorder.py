@@ -83,7 +83,7 @@ class Recorder:
         ps = w(tp.robot_topic(robot, "pose"), pose, t_ns)
         mo = w(tp.robot_topic(robot, "motion"), motion, t_ns)
         rx = tuple(w(tp.robot_topic(robot, "team/rx"), p, t_ns) for p in team_rx)
-        ro = (w(tp.robot_topic(robot, "vision/robots"), robots, t_ns),)
+        ro = ((t_ns, w(tp.robot_topic(robot, "vision/robots"), robots, t_ns)),)
         vi = w(tp.robot_topic(robot, "vision/ball"), vision, t_ns)
         return Tick(robot=robot, frame=frame, time_ns=t_ns, vision=vi, odometry=od, head=hd,
                     pose=ps, motion=mo, info=self._info[robot], game=self.game, team_rx=rx,  # type: ignore[arg-type]

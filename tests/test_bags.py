@@ -473,13 +473,16 @@ def test_obstacles_are_robots_seen_at_the_middle_of_their_base(tmp_path):
     points, metres to mm, as distance and heading; one with a NaN point is dropped and counted."""
     msgs = odo_span(T0, T0 + SEC) + [
         ("/vision/VObstacles", T0 + 100_000_000, obstacles(T0, (1.0, 0.2, 1.0, -0.2), (0.5, 1.5, 0.3, 1.1))),
-        ("/vision/VObstacles", T0 + 200_000_000, obstacles(T0, (math.nan, 0.0, 1.0, 0.0), (-2.0, 0.0, -2.0, 0.0)))]
+        ("/vision/VObstacles", T0 + 200_000_000, obstacles(T0, (math.nan, 0.0, 1.0, 0.0), (-2.0, 0.0, -2.0, 0.0))),
+        # nothing usable in it (a corrupt message is not "saw no robot"): no message at all
+        ("/vision/VObstacles", T0 + 300_000_000, obstacles(T0, (0.0, 0.0, 0.0, 0.0)))]
     rep, log = import_one(tmp_path, msgs)
     (t1, a), (t2, b) = log["/robot/1/vision/robots"]
     assert (t1, t2) == (T0 + 100_000_000, T0 + 200_000_000)
     got = [x for s in a["robots"] + b["robots"] for x in (s["distance_mm"], s["heading_rad"])]
     assert got == pytest.approx([1000.0, 0.0, math.hypot(400.0, 1300.0), math.atan2(1300.0, 400.0), 2000.0, math.pi])
-    assert rep.robots[0].robot_detections == 3 and rep.robots[0].robots_dropped == 1
+    assert rep.robots[0].robot_detections == 3 and rep.robots[0].robots_dropped == 2
+    assert "3 robots seen (2 obstacles without a usable position, dropped)" in rep.lines()[0]
 
 
 def test_penalties_and_goalkeeper_role(tmp_path):
@@ -794,3 +797,17 @@ def test_mcap_with_another_header_profile(tmp_path):
         assert "/motion_odometry" in p.stdout and p.stderr == ""
     else:
         one_error(p, f)
+
+
+@pytest.mark.parametrize("table", ["robots", "pose"])
+def test_a_profile_with_a_unit_scale_of_zero_is_refused(tmp_path, table):
+    """scale_to_mm divides on export and multiplies on import: 0 is no unit (one line, not a
+    ZeroDivisionError later)."""
+    from replay.core.errors import ConfigError
+    from replay.io.bag.profile import load_profile
+    p = tmp_path / "zero.toml"
+    p.write_text(f'name = "zero"\nbase = "runswift-2025"\n[{table}]\nscale_to_mm = 0.0\n')
+    with pytest.raises(ConfigError, match="scale_to_mm"):
+        load_profile(str(p))
+    p.write_text(f'name = "half"\nbase = "runswift-2025"\n[{table}]\nscale_to_mm = 0.5\n')
+    assert getattr(load_profile(str(p)), table).scale_to_mm == 0.5

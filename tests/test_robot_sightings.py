@@ -4,6 +4,7 @@ rule that a ball beside a seen robot is more likely to be kicked, and their Reru
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import msgspec
@@ -13,6 +14,7 @@ import pytest
 from filters.ball import ball_step
 from filters.config import filter_preset
 from filters.mates import ball_at_a_seen_robot, held_sightings
+from offnao.sinks.rerun.rrd import write_rrd
 from replay.core import records as r
 from replay.core import topics as tp
 from replay.core.geometry import to_robot
@@ -20,6 +22,8 @@ from replay.core.tick import Tick
 from replay.io.reader import LogReader
 from sim2d.config import VisionConfig
 from sim2d.sensors import Vision
+
+import synthetic
 
 IMM = filter_preset("imm")
 FRAME = 33_333_333
@@ -103,15 +107,16 @@ def test_the_simulated_log_has_each_frame_s_sightings_of_the_kicker(penalty_log)
 
 
 def test_the_replay_holds_the_sightings_as_the_simulator_fed_them(penalty_log, capsys):
-    """The replayed tick carries the frame's sightings, so the IMM's outputs replay exactly (the
-    default --check): a replayer that dropped them would differ where the kicker stood at the
-    ball."""
+    """The replayed tick carries the frame's sightings with their log time, so the IMM's
+    outputs replay exactly (--check): a replayer that dropped them, or aged them from another
+    time, would differ where the kicker stood at the ball."""
     from offnao.cli.main import main
     from offnao.pipeline import load_config, open_replay
     ticks = list(open_replay(str(penalty_log), load_config("imm")))
     assert all(len(res.tick.robots_rx) == 1 for res in ticks)          # one message a frame, not carried over
-    assert sum(len(res.tick.robots_rx[0].robots) for res in ticks) > 0.5 * len(ticks)
-    assert main(["replay", str(penalty_log)]) == 0
+    assert all(res.tick.robots_rx[0][0] == res.tick.time_ns for res in ticks)
+    assert sum(len(res.tick.robots_rx[0][1].robots) for res in ticks) > 0.5 * len(ticks)
+    assert main(["replay", str(penalty_log), "--check"]) == 0
     capsys.readouterr()
 
 
@@ -129,33 +134,44 @@ def test_a_ball_is_at_a_seen_robot_within_reach_and_while_the_sighting_is_fresh(
     assert ball_at_a_seen_robot(ball, near, 0, IMM)
     assert not ball_at_a_seen_robot(ball, ((1500.0 + reach + 20.0, 100.0),), 0, IMM)
     assert ball_at_a_seen_robot(ball, ((3000.0, 0.0), (1500.0, 200.0)), 0, IMM)          # any of them
-    assert ball_at_a_seen_robot(ball, near, age_ns, IMM)
-    assert not ball_at_a_seen_robot(ball, near, age_ns + 1, IMM)                        # stale
+    assert ball_at_a_seen_robot(ball, near, age_ns - 1, IMM)
+    assert not ball_at_a_seen_robot(ball, near, age_ns, IMM)                            # stale
+    off = dataclasses.replace(IMM, imm_seen_robot_age_s=0.0)
+    assert not ball_at_a_seen_robot(ball, near, 0, off)                                 # the rule off
     assert not ball_at_a_seen_robot(ball, near, -1, IMM)                                # from the log's future
     assert not ball_at_a_seen_robot(ball, (), 0, IMM)
 
 
 def test_the_newest_detections_are_held_in_the_robot_frame_until_the_next():
-    t = tick(5, 1500.0, (seen((1000.0, 0.0)), seen((0.0, 2000.0), (-500.0, 0.0))))
+    t = tick(5, 1500.0, (seen((1000.0, 0.0)), (4 * FRAME, seen((0.0, 2000.0), (-500.0, 0.0)))))
     pts, at = held_sightings(((9.0, 9.0),), 1, t)
-    assert at == t.time_ns
+    assert at == 4 * FRAME                                                       # its capture time
     assert np.allclose(pts, ((0.0, 2000.0), (-500.0, 0.0)), atol=1e-9)         # the newest message, polar -> x, y
     assert held_sightings(pts, at, tick(6, 1500.0)) == (pts, at)                 # nothing new: held
     assert held_sightings(pts, at, tick(7, 1500.0, (seen(),))) == ((), tick(7, 0.0).time_ns)   # saw none: cleared
+    # a sighting that is not finite is left out (a Tick built in code; a log's JSON has none)
+    odd = r.VisionRobots(robots=[r.RobotSighting(distance_mm=1000.0, heading_rad=math.inf),
+                                 r.RobotSighting(distance_mm=math.nan, heading_rad=0.0), sighting(500.0, 0.0)])
+    assert held_sightings((), 0, tick(8, 1500.0, (odd,)))[0] == ((500.0, 0.0),)
+    # stamped after the tick (a Tick built in code): aged from the tick
+    assert held_sightings((), 0, tick(8, 1500.0, ((9 * FRAME, seen((1.0, 0.0))),)))[1] == 8 * FRAME
 
 
 def tick(i, ball_x, robots_rx=()):
+    """Tick i; each robot-detection message captured at the tick's time unless given as (t_ns, it)."""
     v = r.VisionBall(frame=i, seen=True, distance_mm=ball_x, heading_rad=0.0)
-    return Tick(robot=1, frame=i, time_ns=i * FRAME, vision=v, pose=POSE, robots_rx=tuple(robots_rx))
+    rx = tuple(m if isinstance(m, tuple) else (i * FRAME, m) for m in robots_rx)
+    return Tick(robot=1, frame=i, time_ns=i * FRAME, vision=v, pose=POSE, robots_rx=rx)
 
 
-def kicked_at(beside: bool, kick_frame=60, v_mm_s=900.0, frames=75, every=1):
+def kicked_at(beside: bool, kick_frame=60, v_mm_s=900.0, frames=75, every=1, late=0):
     """A ball still at 1.5 m for 2 s, then kicked away; a robot the camera sees stands 200 mm
-    behind it (detected every `every` frames), or none. The first frame called moving."""
+    behind it (detected every `every` frames, each detection reaching the filter `late` frames
+    after its capture), or none. The first frame called moving."""
     s = None
     for i in range(frames + kick_frame):
         x = 1500.0 + (max(0, i - kick_frame) * v_mm_s / 30.0)
-        rx = [seen((1700.0, 0.0)) if beside else seen()] if i % every == 0 else []
+        rx = [((i - late) * FRAME, seen((1700.0, 0.0)) if beside else seen())] if i % every == 0 else []
         s, e = ball_step(s, tick(i, x, rx), IMM)
         if i < kick_frame:
             assert e.mode == "stationary", (i, e.mode_probability)        # still: no false alarm
@@ -171,6 +187,9 @@ def test_a_seen_robot_at_the_ball_makes_its_kick_found_sooner():
     # seen every 1.5 s (the last sighting 0.5 s old at the kick, the next after it is found):
     # held 0.2 s, then nothing
     assert kicked_at(True, every=45) == alone
+    # each sighting captured 0.23 s before it reaches the filter: too old when it arrives
+    assert kicked_at(True, late=7) == alone
+    assert kicked_at(True, late=5) == beside
 
 
 def test_without_sightings_the_imm_is_what_it_was():
@@ -188,9 +207,6 @@ def test_without_sightings_the_imm_is_what_it_was():
 
 
 def test_rerun_draws_each_frame_s_sightings_in_the_field_frame(tmp_path):
-    from offnao.sinks.rerun.rrd import write_rrd
-
-    import synthetic
     results = synthetic.make_results(12, robots=(1,))
     with_seen = []
     for k, res in enumerate(results):
@@ -198,6 +214,7 @@ def test_rerun_draws_each_frame_s_sightings_in_the_field_frame(tmp_path):
         pts = [(1000.0 + 10 * k, 200.0), (2500.0, -400.0)][: k % 3]
         rx = {7: (seen((1.0, 1.0)), seen()),                                # the newest saw none
               8: (seen((1.0, 1.0), (2.0, 2.0), (3.0, 3.0)), seen(*pts))}.get(k, (seen(*pts),))   # the newest only
+        rx = tuple((t.time_ns, m) for m in rx)
         with_seen.append(msgspec.structs.replace(res, tick=msgspec.structs.replace(t, robots_rx=rx)))
     path = tmp_path / "s.rrd"
     write_rrd(with_seen, path)
@@ -205,7 +222,7 @@ def test_rerun_draws_each_frame_s_sightings_in_the_field_frame(tmp_path):
     for k, res in enumerate(with_seen):
         t = res.tick
         drawn = rows.get(t.time_ns, {"positions": []})["positions"]
-        want = t.robots_rx[-1].robots
+        want = t.robots_rx[-1][1].robots
         assert len(drawn) == len(want), k
         for (gx, gy), s in zip(drawn, want):
             x, y = s.distance_mm * math.cos(s.heading_rad), s.distance_mm * math.sin(s.heading_rad)
@@ -213,6 +230,20 @@ def test_rerun_draws_each_frame_s_sightings_in_the_field_frame(tmp_path):
             fx = p.x_mm + math.cos(p.theta_rad) * x - math.sin(p.theta_rad) * y
             fy = p.y_mm + math.sin(p.theta_rad) * x + math.cos(p.theta_rad) * y
             assert (gx, gy) == pytest.approx((fx, fy), abs=0.05)
+
+
+def test_rerun_clears_the_sightings_in_a_batch_that_has_none(tmp_path):
+    """Ticks 0-9 see a robot, 10-19 none, written in batches of 10: the second batch's ticks
+    show no robot (not the first batch's last point, held on)."""
+    results = synthetic.make_results(20, robots=(1,))
+    rows = []
+    for k, res in enumerate(results):
+        rx = ((res.tick.time_ns, seen((1500.0, 0.0)) if k < 10 else seen()),)
+        rows.append(msgspec.structs.replace(res, tick=msgspec.structs.replace(res.tick, robots_rx=rx)))
+    path = tmp_path / "b.rrd"
+    write_rrd(rows, path, flush_every=10)
+    drawn = synthetic.read_entities(path)["field/robots/1/robots_seen"]
+    assert [len(drawn[res.time_ns]["positions"]) for res in rows] == [1] * 10 + [0] * 10
 
 
 def test_the_stepper_shows_the_robots_a_tick_saw(penalty_log):

@@ -46,7 +46,7 @@ def _replay_mismatches(path, cfg):
         if suf == "team/rx":
             rx.setdefault(n, []).append(msg.record)
         elif suf == "vision/robots":
-            sighted.setdefault(n, []).append(msg.record)
+            sighted.setdefault(n, []).append((msg.log_time_ns, msg.record))
         elif suf == "vision/ball":
             h = held.get(n, {})
             tick = Tick(robot=n, frame=msg.record.frame, time_ns=msg.log_time_ns, vision=msg.record,

@@ -135,7 +135,7 @@ class Stepper:
             parts.append(f"  {name}: {enc.encode(v).decode() if v is not None else '-'}")
         parts.append(f"  team_rx: {[msgspec.to_builtins(p) for p in res.tick.team_rx]}")
         parts.append("  robots_rx (robots seen: distance mm, heading rad): "
-                     f"{[[(round(s.distance_mm, 1), round(s.heading_rad, 4)) for s in m.robots] for m in res.tick.robots_rx]}")
+                     f"{[[(round(s.distance_mm, 1), round(s.heading_rad, 4)) for s in m.robots] for _, m in res.tick.robots_rx]}")
         b = res.outputs.ball
         parts.append(f"ball: mode={b.mode} w={b.weight:.6g} seen={b.seen} "
                      f"frames_since_seen={b.frames_since_seen}")

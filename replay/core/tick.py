@@ -27,7 +27,8 @@ class Tick(msgspec.Struct, frozen=True, kw_only=True):
     game: Optional[r.GameState] = None
     penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()  # packets received since the previous tick
-    robots_rx: tuple[r.VisionRobots, ...] = ()  # robot detections received since the previous tick
+    # robot detections received since the previous tick, each with its log time (its capture time)
+    robots_rx: tuple[tuple[int, r.VisionRobots], ...] = ()
 
     @property
     def role(self) -> Optional[str]:

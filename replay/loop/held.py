@@ -20,9 +20,11 @@ from replay.core.tick import Tick
 MAX_HELD_PACKETS = 64  # received packets held for one robot between its ticks (newest kept)
 MAX_HELD_IMAGES = 8    # camera images held for one robot between its ticks (newest kept)
 MAX_HELD_SIGHTINGS = 8  # robot-detection messages held for one robot between its ticks (newest kept)
-# what a robot receives between its ticks, buffered until its next tick: Held field, bound
-_BUFFERED = {r.TeamPacket: ("team_rx", MAX_HELD_PACKETS), r.CameraImage: ("images", MAX_HELD_IMAGES),
-             r.VisionRobots: ("robots_rx", MAX_HELD_SIGHTINGS)}
+# what a robot receives between its ticks, buffered until its next tick: Held field, bound,
+# whether each is held with its log time (a packet carries its own sent time; robot detections
+# are aged from their capture time, which is their log time)
+_BUFFERED = {r.TeamPacket: ("team_rx", MAX_HELD_PACKETS, False), r.CameraImage: ("images", MAX_HELD_IMAGES, False),
+             r.VisionRobots: ("robots_rx", MAX_HELD_SIGHTINGS, True)}
 
 _HELD = {
     "odometry": "odometry", "head": "head", "pose": "pose", "motion": "motion", "info": "info",
@@ -40,7 +42,7 @@ class Held(msgspec.Struct, frozen=True):
     info: Optional[r.RobotInfo] = None
     penalty: Optional[r.PenaltyState] = None
     team_rx: tuple[r.TeamPacket, ...] = ()
-    robots_rx: tuple[r.VisionRobots, ...] = ()        # robot detections since the robot's previous tick
+    robots_rx: tuple[tuple[int, r.VisionRobots], ...] = ()   # (log time, robot detections) since its previous tick
     images: tuple[r.CameraImage, ...] = ()            # received since the robot's previous tick
     their_ball: Optional[r.TheirBall] = None          # the robot's own software's outputs
     their_motion: Optional[r.TheirMotion] = None
@@ -54,12 +56,14 @@ class HeldWorld(msgspec.Struct, frozen=True):
     truth_ball: Optional[r.TruthBall] = None
     truth_robots: dict[int, r.TruthRobot] = msgspec.field(default_factory=dict)
 
-    def apply(self, suffix: str, robot: Optional[int], record: r.Record) -> "HeldWorld":
-        """The world after one input, game or truth message (a new object; self unchanged)."""
-        return self.apply_all([(suffix, robot, record)])
+    def apply(self, suffix: str, robot: Optional[int], record: r.Record, time_ns: int = 0) -> "HeldWorld":
+        """The world after one input, game or truth message at log time ``time_ns`` (a new
+        object; self unchanged)."""
+        return self.apply_all([(suffix, robot, record)], time_ns)
 
-    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]]) -> "HeldWorld":
-        """The world after a group of messages, in order (one copy for the whole group)."""
+    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]], time_ns: int = 0) -> "HeldWorld":
+        """The world after a group of messages, all at log time ``time_ns``, in order (one copy
+        for the whole group)."""
         if not items:
             return self
         game, truth_ball = self.game, self.truth_ball
@@ -69,18 +73,20 @@ class HeldWorld(msgspec.Struct, frozen=True):
         for suffix, robot, record in items:
             name = held_fields.get(suffix)          # most messages: a sampled-and-held input
             if name is None or robot is None:
-                if isinstance(record, r.GameState):
-                    game = record
-                    continue
-                if isinstance(record, r.TruthBall):
-                    truth_ball = record
-                    continue
-                if isinstance(record, r.TruthRobot):
+                kind = type(record)               # decoded records are of their exact type
+                if kind in _BUFFERED:
+                    if robot is None:
+                        continue
+                elif kind is r.TruthRobot:
                     if robot is not None:
                         truth_robots = dict(self.truth_robots) if truth_robots is None else truth_robots
                         truth_robots[robot] = record
                     continue
-                if robot is None or type(record) not in _BUFFERED:
+                else:
+                    if kind is r.GameState:
+                        game = record
+                    elif kind is r.TruthBall:
+                        truth_ball = record
                     continue
             fields = changed.get(robot)
             if fields is None:
@@ -88,12 +94,12 @@ class HeldWorld(msgspec.Struct, frozen=True):
             if name is not None:
                 fields[name] = record
             else:
-                buf, bound = _BUFFERED[type(record)]
+                buf, bound, timed = _BUFFERED[type(record)]
                 held_buf = fields.get(buf)
                 if held_buf is None:
                     held_buf = getattr(self.robots.get(robot, Held()), buf)
                 # a robot that never ticks must not accumulate them without bound
-                fields[buf] = (held_buf + (record,))[-bound:]
+                fields[buf] = (held_buf + ((time_ns, record) if timed else record,))[-bound:]
         robots = self.robots
         if changed:
             robots = dict(self.robots)

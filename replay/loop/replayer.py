@@ -182,7 +182,7 @@ class Replayer:
                 visions.append(msg)
             else:
                 outputs.append((msg, arg))
-        world = world.apply_all(inputs)
+        world = world.apply_all(inputs, group[0].log_time_ns)       # a group is one log time
         stepped: list[tuple[Tick, Outputs, Any]] = []
         by_robot: dict[int, list[int]] = {}
         for msg in visions:

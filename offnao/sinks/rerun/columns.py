@@ -113,8 +113,8 @@ class RobotColumns:
             *((ld.state, ld.action, ld.reason) if ld is not None else _NO_LOGGED),
             v.camera if seen else None,
         ))
-        if tick.robots_rx and tick.robots_rx[-1].robots:        # the newest robot detections since the last tick
-            seen_now = tick.robots_rx[-1].robots
+        if tick.robots_rx and tick.robots_rx[-1][1].robots:     # the newest robot detections since the last tick
+            seen_now = tick.robots_rx[-1][1].robots
             self.sighted.append(len(seen_now))
             self.sightings += [v for s in seen_now for v in (s.distance_mm, s.heading_rad)]
         else:

@@ -86,8 +86,13 @@ def _send_robot(sink, a: RobotArrays) -> None:
     # --- raw vision (robot-relative polar -> field through the pose)
     send(f"{base}/vision", fr, t, rr.Points2D.columns(positions=a.vision_field[a.seen]).partition(i32(a.seen)))
 
-    # --- the robots its camera saw (polar -> field through the pose; none at a tick: cleared)
+    # --- the robots its camera saw (polar -> field through the pose; none at a tick: cleared).
+    # From the first batch with a sighting on, every batch is sent, empty ticks too: a batch
+    # without any would otherwise leave the previous one's last points on screen
+    sent = f"{base}/robots_seen (sent)"
     if a.sighted.any():
+        sink._styled.add(sent)
+    if sent in sink._styled:
         send(f"{base}/robots_seen", fr, t, rr.Points2D.columns(positions=a.sightings_field).partition(
             a.sighted.astype(np.int32)))
 

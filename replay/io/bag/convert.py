@@ -113,7 +113,7 @@ class ImportStats:
     team_packets: int = 0
     own_echoes: int = 0
     robot_detections: int = 0            # robots in the obstacle messages, kept
-    robots_dropped: int = 0              # obstacles without finite ground points
+    robots_dropped: int = 0              # obstacles without a usable position (not finite, or 0 mm)
     notes: list[str] = field(default_factory=list)
 
 
@@ -308,15 +308,19 @@ class RobotBag:
             if rec is not None:
                 yield t, "their/ball", rec
         elif name == "robots":
-            yield t, "vision/robots", self._robots(m)
+            rec = self._robots(m)
+            if rec is not None:
+                yield t, "vision/robots", rec
         elif name.startswith("images."):
             rec = self._image(name.split(".", 1)[1], m)
             if rec is not None:
                 yield t, f"camera/{rec.camera}", rec
 
-    def _robots(self, m: Any) -> r.VisionRobots:
+    def _robots(self, m: Any) -> Optional[r.VisionRobots]:
         """Each obstacle at the middle of its leftmost and rightmost ground points (robot frame,
-        scaled to mm); one without finite points is dropped and counted."""
+        scaled to mm); one whose middle is not finite or is at the robot's own feet (0 mm) is
+        dropped and counted. None when every obstacle was dropped: a corrupt message is not
+        "saw no robot" (which would clear the sightings held)."""
         k, out = self.p.robots.scale_to_mm, []
         for o in m.obstacles:
             a, b = o.leftmost_coordinates, o.rightmost_coordinates
@@ -327,6 +331,8 @@ class RobotBag:
                 continue
             out.append(r.RobotSighting(distance_mm=d, heading_rad=math.atan2(y, x)))
         self.stats.robot_detections += len(out)
+        if not out and len(m.obstacles):
+            return None
         return r.VisionRobots(robots=out)
 
     def _odometry(self, m: Any) -> Optional[r.Odometry]:

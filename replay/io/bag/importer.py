@@ -48,7 +48,7 @@ class ImportReport:
                        f"odometry {s.odometry_distance_mm / 1000:.2f} m walked and {s.odometry_turn_rad:.2f} rad "
                        f"turned ({s.odometry_resets} resets), {s.team_packets} team packets, {s.images} images"
                        + (f", {s.robot_detections} robots seen" if s.robot_detections else "")
-                       + (f" ({s.robots_dropped} without a finite position, dropped)" if s.robots_dropped else ""))
+                       + (f" ({s.robots_dropped} obstacles without a usable position, dropped)" if s.robots_dropped else ""))
         return out
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 import msgspec
 
@@ -64,7 +64,7 @@ class Vision(_Table, frozen=True):
 
 
 class Robots(_Table, frozen=True):
-    scale_to_mm: float = 1.0             # the obstacles' ground points' unit
+    scale_to_mm: Annotated[float, msgspec.Meta(gt=0.0)] = 1.0   # the obstacles' ground points' unit
 
 
 class Joints(_Table, frozen=True):
@@ -76,7 +76,7 @@ class Joints(_Table, frozen=True):
 
 
 class Pose(_Table, frozen=True):
-    scale_to_mm: float = 1.0
+    scale_to_mm: Annotated[float, msgspec.Meta(gt=0.0)] = 1.0
     default_sd_mm: float = 200.0
     default_sd_rad: float = 0.1
 
