@@ -42,7 +42,7 @@ import numpy as np
 
 from filters import aot, kernels, ukf
 from filters.config import FilterConfig
-from filters.mates import ball_at_a_mate, ball_at_a_seen_robot, held_mates, held_sightings
+from filters.mates import ball_at_a_robot, held_mates, held_sightings
 from filters.models import (
     TickInputs,
     chosen,
@@ -316,11 +316,8 @@ def imm_step(state: Optional[ImmState], tick: Tick, cfg: FilterConfig) -> tuple[
             speed = _rolled(prev.seen_speed_mm_s, prev.unseen_s + inp.dt, cfg)
             own_kick = (tick.motion is not None and tick.motion.stance == "kick"
                         and math.hypot(float(x[STATIONARY][0]), float(x[STATIONARY][1])) < cfg.imm_own_kick_reach_mm)
-            near = False
-            if not own_kick:
-                ball = _combined(x[MOVING], x[STATIONARY], mu)
-                near = (ball_at_a_mate(ball, mates, tick.pose, cfg)
-                        or ball_at_a_seen_robot(ball, sighted, now - sighted_ns, cfg))
+            near = not own_kick and ball_at_a_robot(_combined(x[MOVING], x[STATIONARY], mu), mates, tick.pose,
+                                                    sighted, now - sighted_ns, cfg)
             xp, Pp, c, rep, finite = predict(x, P, mu, _transitions(inp.dt, cfg, speed, own_kick, near), inp, cfg)
             repairs += rep
             if finite:

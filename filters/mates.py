@@ -92,3 +92,9 @@ def ball_at_a_seen_robot(ball: tuple[float, float], sighted: Sighted, age_ns: in
     bx, by = ball
     reach = cfg.imm_near_reach_mm
     return any(math.hypot(x - bx, y - by) < reach for x, y in sighted)
+
+
+def ball_at_a_robot(ball: tuple[float, float], mates: tuple[Mate, ...], pose: Optional[r.RobotPose],
+                    sighted: Sighted, age_ns: int, cfg: FilterConfig) -> bool:
+    """The IMM's test: the ball at a teammate's feet or at a robot the camera sees."""
+    return ball_at_a_mate(ball, mates, pose, cfg) or ball_at_a_seen_robot(ball, sighted, age_ns, cfg)
