@@ -33,11 +33,15 @@ def samples() -> dict:
                                   bend=False, use_shuffle=False, left_arm_behind=False, right_arm_behind=False,
                                   blocking=False, speed=0.0, foot=False, power=0.0, extra_stable_kick=False)
     head = T[rif + "HeadCommand"](yaw=0.0, pitch=0.0, is_relative=False, yaw_speed=0.0, pitch_speed=0.0)
+    px = T["vision_msgs/msg/Point2D"](x=0.0, y=0.0)
+    obstacle = T[rif + "VisionObstacleFeature"](leftmost_coordinates=point, rightmost_coordinates=point,
+                                                leftmost_pixel_coordinates=px, rightmost_pixel_coordinates=px)
     names = ["HeadYaw", "HeadPitch"] + [f"J{i}" for i in range(23)]
     pose = T["geometry_msgs/msg/Pose"](position=point, orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0,
                                                                                                    z=0.0, w=1.0))
     return {
         rif + "VisionBalls": T[rif + "VisionBalls"](header=hdr, ball_features=[ball]),
+        rif + "VisionObstacles (2 robots)": T[rif + "VisionObstacles"](header=hdr, obstacles=[obstacle] * 2),
         rif + "MotionOdometry": T[rif + "MotionOdometry"](header=hdr, forward=1.0, left=2.0, turn=0.1),
         "sensor_msgs/msg/JointState": T["sensor_msgs/msg/JointState"](header=hdr, name=names, position=np.zeros(25),
                                                                       velocity=np.zeros(25), effort=np.zeros(25)),
