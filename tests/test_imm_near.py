@@ -16,6 +16,8 @@ from filters.team import team_packet
 from replay.core import records as r
 from replay.core.tick import Tick
 
+from kick_kit import frames_to_moving
+
 IMM = filter_preset("imm")
 FRAME = 33_333_333
 POSE = r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1e-4]])
@@ -32,19 +34,10 @@ def tick(i, ball_x=None, rx=(), robot=1):
     return Tick(robot=robot, frame=i, time_ns=i * FRAME, vision=v, pose=POSE, team_rx=tuple(rx))
 
 
-def kicked_at(mate: bool, kick_frame=60, v_mm_s=900.0, frames=75):
-    """A ball still at 1.5 m for 2 s, then kicked away at v_mm_s; a teammate stands beside it
-    (200 mm behind, its packets every 6 frames) or nobody does. The first frame called moving."""
-    s = None
-    for i in range(frames + kick_frame):
-        x = 1500.0 + (max(0, i - kick_frame) * v_mm_s / 30.0)
-        rx = [packet(sent_ns=i * FRAME)] if mate and i % 6 == 0 else []
-        s, e = ball_step(s, tick(i, x, rx), IMM)
-        if i < kick_frame:
-            assert e.mode == "stationary", (i, e.mode_probability)       # still: no false alarm
-        elif e.mode == "moving":
-            return i - kick_frame
-    return None
+def kicked_at(mate: bool):
+    """The kicked ball of kick_kit; a teammate stands beside it (200 mm behind, its packets
+    every 6 frames) or nobody does. The first frame called moving."""
+    return frames_to_moving(lambda i, x: tick(i, x, [packet(sent_ns=i * FRAME)] if mate and i % 6 == 0 else []), IMM)
 
 
 def test_a_teammate_at_the_ball_makes_its_kick_found_sooner():

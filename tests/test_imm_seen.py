@@ -16,6 +16,8 @@ from filters.mates import ball_at_a_seen_robot, held_sightings
 from replay.core import records as r
 from replay.core.tick import Tick
 
+from kick_kit import frames_to_moving
+
 IMM = filter_preset("imm")
 FRAME = 33_333_333
 POSE = r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1e-4]])
@@ -72,20 +74,14 @@ def tick(i, ball_x, robots_rx=()):
     return Tick(robot=1, frame=i, time_ns=i * FRAME, vision=v, pose=POSE, robots_rx=rx)
 
 
-def kicked_at(beside: bool, kick_frame=60, v_mm_s=900.0, frames=75, every=1, late=0):
-    """A ball still at 1.5 m for 2 s, then kicked away; a robot the camera sees stands 200 mm
-    behind it (detected every `every` frames, each detection reaching the filter `late` frames
-    after its capture), or none. The first frame called moving."""
-    s = None
-    for i in range(frames + kick_frame):
-        x = 1500.0 + (max(0, i - kick_frame) * v_mm_s / 30.0)
+def kicked_at(beside: bool, every=1, late=0):
+    """The kicked ball of kick_kit; a robot the camera sees stands 200 mm behind it (detected
+    every `every` frames, each detection reaching the filter `late` frames after its capture),
+    or none. The first frame called moving."""
+    def tick_at(i, x):
         rx = [((i - late) * FRAME, seen((1700.0, 0.0)) if beside else seen())] if i % every == 0 else []
-        s, e = ball_step(s, tick(i, x, rx), IMM)
-        if i < kick_frame:
-            assert e.mode == "stationary", (i, e.mode_probability)        # still: no false alarm
-        elif e.mode == "moving":
-            return i - kick_frame
-    return None
+        return tick(i, x, rx)
+    return frames_to_moving(tick_at, IMM)
 
 
 def test_a_seen_robot_at_the_ball_makes_its_kick_found_sooner():
