@@ -10,6 +10,7 @@ import msgspec
 import numpy as np
 import pytest
 
+from offnao.sinks import shapes as draw
 from offnao.sinks.rerun.rrd import write_rrd
 from replay.core import records as r
 from replay.core import topics as tp
@@ -172,3 +173,27 @@ def test_the_stepper_shows_the_robots_a_tick_saw(penalty_log):
                 and m.log_time_ns > 0)
     shown = line.rsplit("): ", 1)[1]
     assert shown == str([[(round(s.distance_mm, 1), round(s.heading_rad, 4)) for s in want.robots]]), (shown, want)
+
+
+def test_the_video_draws_the_robots_a_tick_saw(tmp_path):
+    """Every other tick sees a robot standing at field (2500, 1800) mm (away from every other
+    mark): the video shows a dot there in the sightings' colour on those frames only."""
+    import av
+    from test_sink_content import Pixels, near, patch
+
+    from offnao.sinks.video import write_mp4
+    from replay.core.field import SPL2011
+    size = (960, 640)
+    spot = (2500.0, 1800.0)
+    rows = []
+    for k, res in enumerate(synthetic.make_results(12, robots=(1,), goalie_state_every=10_000)):
+        p = res.tick.pose
+        rx = ((res.tick.time_ns, seen(to_robot(*spot, p.x_mm, p.y_mm, p.theta_rad)) if k % 2 == 0 else seen()),)
+        rows.append(msgspec.structs.replace(res, tick=msgspec.structs.replace(res.tick, robots_rx=rx)))
+    path = tmp_path / "s.mp4"
+    write_mp4(rows, path, robot=1, size=size)
+    with av.open(str(path)) as c:
+        frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+    px = Pixels(SPL2011, size)
+    drawn = [near(patch(img, px(spot)), draw.SIGHTED, 40) for img in frames]
+    assert drawn == [k % 2 == 0 for k in range(12)], drawn

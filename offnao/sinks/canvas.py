@@ -97,6 +97,8 @@ class RobotPixels:
     pose_cov: np.ndarray        # (N, K, 2) the outline of its position's uncertainty
     pose_faint: np.ndarray      # (N,)
     vision: np.ndarray          # (N, 2) the detection
+    sightings: np.ndarray       # (M, 2) the robots the camera saw, every row's in row order
+    sighted_at: np.ndarray      # (N + 1,) row i's are sightings[sighted_at[i]:sighted_at[i + 1]]
     team_ok: np.ndarray         # (N,) a valid, finite team ball
     team: np.ndarray
     team_var: np.ndarray        # (N, K, 2) its variance's circle
@@ -146,6 +148,7 @@ def robot_pixels(cv: FieldCanvas, a: RobotArrays) -> RobotPixels:
         pose=px(pose2), heading=px(pose2 + draw.heading_arrows(a.pose)),
         pose_cov=px(pose_strip), pose_faint=draw.faint(pose_radius),
         vision=px(a.vision_field),
+        sightings=px(a.sightings_field), sighted_at=np.concatenate(([0], np.cumsum(a.sighted))),
         team_ok=a.team_valid & _finite_rows(a.team), team=px(a.team[:, :2]), team_var=px(team_strip),
         team_faint=draw.faint(team_radius), modes=tuple(modes),
         velocity_ok=_finite_rows(a.mov_v_field),

@@ -70,6 +70,9 @@ def draw_robot(img: np.ndarray, cv: FieldCanvas, a: RobotArrays, i: int = -1,
         cv2.putText(img, str(a.robot), (c[0] + 8, c[1] - 8), FONT, 0.45, (255, 255, 255), 1, aa)
     if a.seen[i]:
         cv2.circle(img, cv_point(p.vision[i]), 3, draw.bgr(draw.VISION), -1, aa)
+    row = i % len(a)
+    for k in range(int(p.sighted_at[row]), int(p.sighted_at[row + 1])):     # the robots its camera saw
+        cv2.circle(img, cv_point(p.sightings[k]), 4, draw.bgr(draw.SIGHTED), -1, aa)
     if p.team_ok[i]:
         _outline(img, p.team_var[i], bool(p.team_faint[i]), draw.TEAM, 1)
         cv2.circle(img, cv_point(p.team[i]), 4, draw.bgr(draw.TEAM), -1, aa)
