@@ -7,8 +7,9 @@ last position (``held_mates``) and, while the ball is at one's feet (``ball_at_a
 ``imm_near_kick_rate_per_s`` as the chain's kick rate: a ball at a robot's feet is the one
 about to be kicked or pushed. Positions are (sender, field x mm, field y mm, sent_ns) tuples,
 so that the IMM's state stays a plain, comparable record. A robot the camera sees
-(``VisionRobots``, either team) counts while its detection is at most ``imm_seen_robot_age_s``
-old (``held_sightings``, ``ball_at_a_seen_robot``), in the robot frame it was seen in.
+(``VisionRobots``, either team) counts while its detection is younger than
+``imm_seen_robot_age_s`` (``held_sightings``, ``ball_at_a_seen_robot``), in the robot frame it
+was seen in.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ was sent. Frame k, at log time t_k:
 
 1. ``/game`` if it changed;
 2. each of our robots (ascending player): inputs (info, odometry, head, pose, motion,
-   team/rx..., vision/ball last), pipeline step, outputs (ball, team_ball, behaviour);
+   team/rx..., vision/robots, vision/ball last), pipeline step, outputs (ball, team_ball, behaviour);
    its broadcast (if due) and its controller's requests;
 3. scripted robots decide (on truth);
 4. ``/truth/ball`` and ``/truth/robot/N`` (the state the sensors saw);

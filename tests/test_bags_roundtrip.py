@@ -343,7 +343,7 @@ def write_handmade(path: Path) -> Path:
                     w.write(tp.robot_topic(2, "team/rx"), r.TeamPacket(sender=4, ball_x_mm=250.5, ball_y_mm=-30.0,
                                                                        ball_var_mm2=(100.0 if k == 5 else 1000.0) ** 2,
                                                                        sent_ns=t - 80_000_000), t)
-                if n == 2 and k % 3 == 0:     # robots seen: one, then none, then two
+                if n == 2 and k % 3 == 0:     # robots seen: none, one, two, again and again
                     w.write(tp.robot_topic(2, "vision/robots"), r.VisionRobots(robots=[
                         r.RobotSighting(distance_mm=800.0 + k, heading_rad=-0.25 * j) for j in range(k % 9 // 3)]), t)
                 seen = k % 2 == 0

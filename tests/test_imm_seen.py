@@ -20,7 +20,8 @@ from kick_kit import frames_to_moving
 
 IMM = filter_preset("imm")
 FRAME = 33_333_333
-POSE = r.RobotPose(x_mm=0.0, y_mm=0.0, theta_rad=0.0, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1e-4]])
+# not the identity: sightings and ball are compared in the robot frame, whatever the pose
+POSE = r.RobotPose(x_mm=-2000.0, y_mm=500.0, theta_rad=0.7, cov=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1e-4]])
 
 
 def sighting(x, y):
@@ -88,6 +89,8 @@ def test_a_seen_robot_at_the_ball_makes_its_kick_found_sooner():
     beside, alone = kicked_at(True), kicked_at(False)
     assert beside is not None and alone is not None
     assert beside < alone, (beside, alone)
+    # seen every 3 frames (as a bag's detector publishes only now and then): held between them
+    assert kicked_at(True, every=3) == beside
     # seen every 1.5 s (the last sighting 0.5 s old at the kick, the next after it is found):
     # held 0.2 s, then nothing
     assert kicked_at(True, every=45) == alone

@@ -70,7 +70,8 @@ class RobotSighting(Record, frozen=True):
 
 class VisionRobots(Record, frozen=True):
     """One camera image's robot detections (ours; rUNSWift publishes ``VisionObstacles``),
-    ``robots`` empty when the image showed none. The log time is the image's capture time."""
+    ``robots`` empty when the image showed none. The log time is the image's capture time (in a
+    log imported from a bag, as every bag message's: its receive time)."""
 
     robots: list[RobotSighting] = []
 

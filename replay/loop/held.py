@@ -56,12 +56,12 @@ class HeldWorld(msgspec.Struct, frozen=True):
     truth_ball: Optional[r.TruthBall] = None
     truth_robots: dict[int, r.TruthRobot] = msgspec.field(default_factory=dict)
 
-    def apply(self, suffix: str, robot: Optional[int], record: r.Record, time_ns: int = 0) -> "HeldWorld":
+    def apply(self, suffix: str, robot: Optional[int], record: r.Record, time_ns: int) -> "HeldWorld":
         """The world after one input, game or truth message at log time ``time_ns`` (a new
         object; self unchanged)."""
         return self.apply_all([(suffix, robot, record)], time_ns)
 
-    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]], time_ns: int = 0) -> "HeldWorld":
+    def apply_all(self, items: list[tuple[str, Optional[int], r.Record]], time_ns: int) -> "HeldWorld":
         """The world after a group of messages, all at log time ``time_ns``, in order (one copy
         for the whole group)."""
         if not items:
