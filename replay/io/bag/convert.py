@@ -35,6 +35,7 @@ import numpy as np
 
 from replay.core import records as r
 from replay.io.bag import ticks as tk
+from replay.io.bag.obstacles import robots_seen
 from replay.io.bag.profile import Profile
 from replay.io.bag.source import BagSource, finite
 
@@ -308,32 +309,15 @@ class RobotBag:
             if rec is not None:
                 yield t, "their/ball", rec
         elif name == "robots":
-            rec = self._robots(m)
+            rec, dropped = robots_seen(m, self.p.robots.scale_to_mm)
+            self.stats.robots_dropped += dropped
             if rec is not None:
+                self.stats.robot_detections += len(rec.robots)
                 yield t, "vision/robots", rec
         elif name.startswith("images."):
             rec = self._image(name.split(".", 1)[1], m)
             if rec is not None:
                 yield t, f"camera/{rec.camera}", rec
-
-    def _robots(self, m: Any) -> Optional[r.VisionRobots]:
-        """Each obstacle at the middle of its leftmost and rightmost ground points (robot frame,
-        scaled to mm); one whose middle is not finite or is at the robot's own feet (0 mm) is
-        dropped and counted. None when every obstacle was dropped: a corrupt message is not
-        "saw no robot" (which would clear the sightings held)."""
-        k, out = self.p.robots.scale_to_mm, []
-        for o in m.obstacles:
-            a, b = o.leftmost_coordinates, o.rightmost_coordinates
-            x, y = 0.5 * k * (float(a.x) + float(b.x)), 0.5 * k * (float(a.y) + float(b.y))
-            d = math.hypot(x, y)
-            if not (finite(x, y, d) and d > 0.0):
-                self.stats.robots_dropped += 1
-                continue
-            out.append(r.RobotSighting(distance_mm=d, heading_rad=math.atan2(y, x)))
-        self.stats.robot_detections += len(out)
-        if not out and len(m.obstacles):
-            return None
-        return r.VisionRobots(robots=out)
 
     def _odometry(self, m: Any) -> Optional[r.Odometry]:
         out = self._odo.add(float(m.forward), float(m.left), float(m.turn))

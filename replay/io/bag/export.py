@@ -53,6 +53,7 @@ from replay.core import topics as tp
 from replay.core.errors import ConfigError, LogError
 from replay.io.bag.convert import PENALTIES, PHASES, STATES
 from replay.io.bag.messages import default_message, header_message, make_message, time_message
+from replay.io.bag.obstacles import obstacle_features
 from replay.io.bag.profile import Profile, confidence_of, load_profile, motion_commands
 from replay.io.bag.types import base_typestore
 from replay.io.formats import bag_kind
@@ -275,8 +276,10 @@ class BagExport:
                 self._pose(bag, t, rec)
             elif suffix == "team/rx":
                 self._team(bag, t, rec)
-            elif suffix == "vision/robots":
-                self._robots(bag, t, rec)
+            elif suffix == "vision/robots":         # every message, an empty one too (docs/bags-roundtrip.md)
+                frame_id = next(iter(self.inverse_cameras.values()), "")
+                bag.write("robots", t, make_message(self.ts, bag.msgtype("robots"), header=header_message(
+                    self.ts, t, frame_id), obstacles=obstacle_features(self.ts, rec, self.p.robots.scale_to_mm)))
             elif suffix == "motion" and not bag.has_their_motion:
                 goalie = self._goalkeeper(self._team_of(bag.player)) == bag.player
                 a = self.commands[goalie].get(rec.stance)
@@ -307,22 +310,6 @@ class BagExport:
         frame_id = self.inverse_cameras.get(v.camera or "top", next(iter(self.inverse_cameras.values()), ""))
         bag.write("vision_ball", t, make_message(ts, bag.msgtype("vision_ball"), header=header_message(ts, t, frame_id),
                                                  ball_features=[feature]))
-
-    def _robots(self, bag: _Bag, t: int, v: r.VisionRobots) -> None:
-        """Each robot as an obstacle whose leftmost and rightmost ground points are both where it
-        was seen (offnao keeps no width), in the profile's unit; written for every frame, empty
-        when none was seen (rUNSWift publishes only non-empty ones), so a replay of the bag
-        knows when the view held no robot."""
-        ts, k = self.ts, 1.0 / self.p.robots.scale_to_mm
-        feats = []
-        for s in v.robots:
-            pt = make_message(ts, "geometry_msgs/msg/Point", x=k * s.distance_mm * math.cos(s.heading_rad),
-                              y=k * s.distance_mm * math.sin(s.heading_rad), z=0.0)
-            feats.append(make_message(ts, "runswift_interfaces/msg/VisionObstacleFeature", leftmost_coordinates=pt,
-                                      rightmost_coordinates=pt))
-        frame_id = next(iter(self.inverse_cameras.values()), "")
-        bag.write("robots", t, make_message(ts, bag.msgtype("robots"), header=header_message(ts, t, frame_id),
-                                            obstacles=feats))
 
     def _joints(self, bag: _Bag, t: int, h: r.HeadAngles) -> None:
         j, typ = self.p.joints, bag.msgtype("joints")
