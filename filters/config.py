@@ -97,9 +97,10 @@ class FilterConfig:
                                          "the robot is kicking")
     imm_near_kick_rate_per_s: float = param(5.0, gt=0.0, le=1000.0, cite="(ours) stationary -> moving rate while "
                                             "the ball is within imm_near_reach_mm of a teammate (its position "
-                                            "from its last team packet): a ball at a robot's feet is the one "
-                                            "about to be kicked or pushed (docs/filters.md, 'Robots at the "
-                                            "ball': recall 83.4 -> 86.0 % on the validation matches)")
+                                            "from its last team packet) or of a robot the camera saw: a ball at "
+                                            "a robot's feet is the one about to be kicked or pushed "
+                                            "(docs/filters.md, 'Robots at the ball', 'Robots the camera sees': "
+                                            "recall 83.4 -> 86.0 -> 90.4 % on the validation matches)")
     imm_near_reach_mm: float = param(300.0, ge=0.0, le=5000.0, cite="(ours) how close to a robot's centre the "
                                      "ball counts as at its feet (a Nao's feet reach ~200 mm ahead)")
     imm_seen_robot_age_s: float = param(0.2, ge=0.0, le=10.0, cite="(ours) a robot the camera saw "

@@ -110,8 +110,7 @@ def _transitions(dt: float, cfg: FilterConfig, speed: float, own_kick: bool = Fa
     stops it (``imm_stop_rate_per_s``). This is the transition model the mode follows while
     the ball is unseen. The kick rate is the robot's own-kick rate while it kicks, the
     near-kick rate while the ball is at a teammate's feet or at a robot the camera sees
-    (``filters.mates.ball_at_a_mate``, ``ball_at_a_seen_robot``),
-    otherwise the plain one.
+    (``filters.mates.ball_at_a_robot``), otherwise the plain one.
 
     The chain is the exact solution of the two-state continuous-time chain with those rates
     (a: stop, b: kick): Pi(dt) = E + exp(-(a + b) dt) (I - E), E's rows the equilibrium

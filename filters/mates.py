@@ -19,7 +19,7 @@ from typing import Optional
 
 from filters.config import FilterConfig
 from replay.core import records as r
-from replay.core.geometry import to_field
+from replay.core.geometry import polar_to_xy, to_field
 from replay.core.tick import Tick
 
 Mate = tuple[int, float, float, int]
@@ -63,7 +63,6 @@ def ball_at_a_mate(ball: tuple[float, float], mates: tuple[Mate, ...], pose: Opt
     return any(math.hypot(mx - fx, my - fy) < reach for _, mx, my, _ in mates)
 
 
-
 Sighted = tuple[tuple[float, float], ...]
 
 
@@ -79,7 +78,7 @@ def held_sightings(held: Sighted, held_ns: int, tick: Tick) -> tuple[Sighted, in
     for s in last.robots:
         d, h = s.distance_mm, s.heading_rad
         if math.isfinite(d) and math.isfinite(h):
-            pts.append((d * math.cos(h), d * math.sin(h)))
+            pts.append(polar_to_xy(d, h))
     return tuple(pts), min(t_ns, tick.time_ns)
 
 

@@ -89,10 +89,9 @@ def _send_robot(sink, a: RobotArrays) -> None:
     # --- the robots its camera saw (polar -> field through the pose; none at a tick: cleared).
     # From the first batch with a sighting on, every batch is sent, empty ticks too: a batch
     # without any would otherwise leave the previous one's last points on screen
-    sent = f"{base}/robots_seen (sent)"
     if a.sighted.any():
-        sink._styled.add(sent)
-    if sent in sink._styled:
+        sink._sighting_robots.add(rid)
+    if rid in sink._sighting_robots:
         send(f"{base}/robots_seen", fr, t, rr.Points2D.columns(positions=a.sightings_field).partition(
             a.sighted.astype(np.int32)))
 

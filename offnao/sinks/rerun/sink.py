@@ -79,6 +79,7 @@ class RerunSink:
         self._last: dict[tuple, Any] = {}          # last logged value per (robot, series)
         self._values: dict[str, list[str]] = {}    # state values seen per series kind
         self._styled: set[str] = set()
+        self._sighting_robots: set[int] = set()  # robots with robots_seen sent: every later batch clears its empties
         self._truth: dict[str, list] = {"frame": [], "t": [], "ball": [], "rob": [], "n": [], "lab": [],
                                         "col": []}
         self._truth_t = -1

@@ -8,10 +8,10 @@ whose two ground points are both where it was seen (offnao keeps no width).
 
 from __future__ import annotations
 
-import math
 from typing import Any, Optional
 
 from replay.core import records as r
+from replay.core.geometry import polar_to_xy, xy_to_polar
 from replay.io.bag.messages import make_message
 from replay.io.bag.source import finite
 
@@ -25,9 +25,9 @@ def robots_seen(m: Any, scale_to_mm: float) -> tuple[Optional[r.VisionRobots], i
     for o in m.obstacles:
         a, b = o.leftmost_coordinates, o.rightmost_coordinates
         x, y = 0.5 * k * (float(a.x) + float(b.x)), 0.5 * k * (float(a.y) + float(b.y))
-        d = math.hypot(x, y)
+        d, h = xy_to_polar(x, y)
         if finite(x, y, d) and d > 0.0:
-            out.append(r.RobotSighting(distance_mm=d, heading_rad=math.atan2(y, x)))
+            out.append(r.RobotSighting(distance_mm=d, heading_rad=h))
     dropped = len(m.obstacles) - len(out)
     return (None if dropped and not out else r.VisionRobots(robots=out)), dropped
 
@@ -36,8 +36,8 @@ def obstacle_features(ts: Any, v: r.VisionRobots, scale_to_mm: float) -> list[An
     """``VisionObstacleFeature``s for ``v``'s robots, in the profile's unit, z 0."""
     k, feats = 1.0 / scale_to_mm, []
     for s in v.robots:
-        pt = make_message(ts, "geometry_msgs/msg/Point", x=k * s.distance_mm * math.cos(s.heading_rad),
-                          y=k * s.distance_mm * math.sin(s.heading_rad), z=0.0)
+        x, y = polar_to_xy(k * s.distance_mm, s.heading_rad)
+        pt = make_message(ts, "geometry_msgs/msg/Point", x=x, y=y, z=0.0)
         feats.append(make_message(ts, "runswift_interfaces/msg/VisionObstacleFeature", leftmost_coordinates=pt,
                                   rightmost_coordinates=pt))
     return feats
